@@ -1,0 +1,27 @@
+//! spectral_core: the Fourier machinery of spectele.
+//!
+//! - [`s2_grid`]: the Driscoll-Healy / SOFT sampling grid of the sphere and its quadrature.
+//! - [`egi`]: Extended Gaussian Images and Binary EGIs with their point-set maps.
+//! - [`wigner`]: Wigner small-d functions, tabulated per bandwidth and cached.
+//! - [`sht`]: the spherical harmonic transform on the grid, forward and inverse.
+//! - [`euler`]: ZYZ Euler angles and the SOFT grid of SO(3).
+//! - [`so3_correlation`]: the fast correlation of two functions on S^2 over all of SO(3).
+//! - [`so3_peaks`]: local maxima of a correlation on the SO(3) grid, refined below the grid.
+//! - [`voxel`], [`fft3`], [`phase_correlation`]: the translation search on R^3.
+//!
+//! Pure Rust; the Python layer lives in the `spectele_py` crate.
+
+pub mod egi;
+pub mod error;
+pub mod euler;
+pub mod fft3;
+pub mod memory;
+pub mod phase_correlation;
+pub mod s2_grid;
+pub mod sht;
+pub mod so3_correlation;
+pub mod so3_peaks;
+pub mod voxel;
+pub mod wigner;
+
+pub use error::{Result, SpectralError};
