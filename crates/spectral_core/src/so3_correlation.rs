@@ -55,6 +55,10 @@ impl So3Grid {
     }
 }
 
+/// Consecutive betas (or alphas) handled by one task of the FFT stages: one
+/// cache line of f64.
+const CHUNK: usize = 8;
+
 /// Where a Wigner-d row block of pair `(m, m')` lands in the `(m, m')` plane.
 #[derive(Clone, Copy)]
 struct Target {
@@ -166,51 +170,63 @@ pub fn so3_correlation(f: &[Complex64], g: &[Complex64]) -> Result<So3Grid> {
         });
 
     // Step 2a: per beta_j, place S_{m m'} in rows m' with m along the row, and
-    // inverse-FFT each row over m to alpha: slab_j[m'][alpha].
+    // inverse-FFT each row over m to alpha: slab_j[m'][alpha]. Tasks take
+    // CHUNK consecutive betas so that every cache line of `sums` read serves all.
     let fft_m = FftPlanner::<f64>::new().plan_fft_inverse(n);
-    let all_targets: Vec<(usize, Vec<Target>)> = (0..pair_count(bandwidth))
+    let all_targets: Vec<Vec<Target>> = (0..pair_count(bandwidth))
         .map(|pair| {
             let (m, mp) = pair_orders(pair);
-            (pair, targets(m, mp))
+            targets(m, mp)
         })
         .collect();
     let zero = Complex64::new(0.0, 0.0);
-    let mut slabs = vec![zero; n * bandwidth * n];
+    let slab_len = bandwidth * n;
+    let chunk = CHUNK.min(n);
+    let mut slabs = vec![zero; n * slab_len];
     slabs
-        .par_chunks_mut(bandwidth * n)
+        .par_chunks_mut(chunk * slab_len)
         .enumerate()
         .for_each_init(
             || vec![zero; fft_m.get_inplace_scratch_len()],
-            |scratch, (j, slab)| {
-                for (pair, pair_targets) in &all_targets {
+            |scratch, (chunk_index, chunk_slabs)| {
+                let j0 = chunk_index * chunk;
+                for (pair, pair_targets) in all_targets.iter().enumerate() {
                     let block = &sums[pair * block_len..(pair + 1) * block_len];
                     for (k, target) in pair_targets.iter().enumerate() {
-                        let jj = if target.mirrored { n - 1 - j } else { j };
-                        let value = Complex64::new(block[k * n + jj], block[(4 + k) * n + jj]);
-                        slab[target.mp * n + target.m.rem_euclid(n as i64) as usize] = value;
+                        let column = target.mp * n + target.m.rem_euclid(n as i64) as usize;
+                        let (re, im) = (&block[k * n..(k + 1) * n], &block[(4 + k) * n..(5 + k) * n]);
+                        for (dj, slab) in chunk_slabs.chunks_exact_mut(slab_len).enumerate() {
+                            let j = j0 + dj;
+                            let jj = if target.mirrored { n - 1 - j } else { j };
+                            slab[column] = Complex64::new(re[jj], im[jj]);
+                        }
                     }
                 }
-                fft_m.process_with_scratch(slab, scratch);
+                fft_m.process_with_scratch(chunk_slabs, scratch);
             },
         );
 
-    // Step 2b: per alpha, the complex-to-real FFT over m' to gamma for every beta.
+    // Step 2b: per alpha, the complex-to-real FFT over m' to gamma for every
+    // beta; tasks take CHUNK consecutive alphas for the same cache reuse.
     let fft_mp = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
     let mut values = vec![0.0; n * n * n];
-    values.par_chunks_mut(n * n).enumerate().for_each_init(
+    values.par_chunks_mut(chunk * n * n).enumerate().for_each_init(
         || (fft_mp.make_input_vec(), fft_mp.make_scratch_vec()),
-        |(spectrum, scratch), (a, out)| {
+        |(spectrum, scratch), (chunk_index, out)| {
+            let a0 = chunk_index * chunk;
             for j in 0..n {
-                let slab = &slabs[j * bandwidth * n..(j + 1) * bandwidth * n];
-                for (mp, bin) in spectrum.iter_mut().enumerate().take(bandwidth) {
-                    *bin = slab[mp * n + a];
+                let slab = &slabs[j * slab_len..(j + 1) * slab_len];
+                for (da, out_a) in out.chunks_exact_mut(n * n).enumerate() {
+                    for (mp, bin) in spectrum.iter_mut().enumerate().take(bandwidth) {
+                        *bin = slab[mp * n + a0 + da];
+                    }
+                    spectrum[bandwidth] = zero;
+                    // Exactly real for real functions; drop the rounding residue.
+                    spectrum[0].im = 0.0;
+                    fft_mp
+                        .process_with_scratch(spectrum, &mut out_a[j * n..(j + 1) * n], scratch)
+                        .expect("buffer sizes come from the plan");
                 }
-                spectrum[bandwidth] = zero;
-                // Exactly real for real functions; drop the rounding residue.
-                spectrum[0].im = 0.0;
-                fft_mp
-                    .process_with_scratch(spectrum, &mut out[j * n..(j + 1) * n], scratch)
-                    .expect("buffer sizes come from the plan");
             }
         },
     );
