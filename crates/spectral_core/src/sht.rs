@@ -40,7 +40,10 @@ pub fn bandwidth_of_coefficients(len: usize) -> Result<usize> {
 /// function, to a tolerance relative to their largest magnitude.
 pub fn check_real_function(coefficients: &[Complex64]) -> Result<usize> {
     let bandwidth = bandwidth_of_coefficients(coefficients.len())?;
-    if let Some(index) = coefficients.iter().position(|c| !c.re.is_finite() || !c.im.is_finite()) {
+    if let Some(index) = coefficients
+        .iter()
+        .position(|c| !c.re.is_finite() || !c.im.is_finite())
+    {
         return Err(SpectralError::NonFinite {
             what: "harmonic coefficients",
             index,
@@ -80,7 +83,10 @@ pub fn forward(grid: &[f64], bandwidth: usize) -> Result<Vec<Complex64>> {
         });
     }
     if let Some(index) = grid.iter().position(|v| !v.is_finite()) {
-        return Err(SpectralError::NonFinite { what: "grid", index });
+        return Err(SpectralError::NonFinite {
+            what: "grid",
+            index,
+        });
     }
     let table = wigner::table(bandwidth)?;
     let weights = quadrature_weights(bandwidth);
@@ -130,7 +136,9 @@ pub fn inverse(coefficients: &[Complex64]) -> Result<Vec<f64>> {
     let mut row = fft.make_output_vec();
     let mut grid = vec![0.0; n * n];
     for j in 0..n {
-        spectrum.iter_mut().for_each(|s| *s = Complex64::new(0.0, 0.0));
+        spectrum
+            .iter_mut()
+            .for_each(|s| *s = Complex64::new(0.0, 0.0));
         for (m, bin) in spectrum.iter_mut().enumerate().take(bandwidth) {
             let block = table.pair_block(m, 0);
             *bin = (m..bandwidth)
@@ -210,6 +218,9 @@ mod tests {
         assert!(bandwidth_of_coefficients(9).is_err());
         let mut c = random_real_coefficients(4, 1);
         c[coefficient_index(2, -1)] += Complex64::new(0.5, 0.0);
-        assert!(matches!(inverse(&c), Err(SpectralError::NotRealFunction { l: 2, m: 1, .. })));
+        assert!(matches!(
+            inverse(&c),
+            Err(SpectralError::NotRealFunction { l: 2, m: 1, .. })
+        ));
     }
 }

@@ -76,15 +76,39 @@ struct Target {
 fn targets(m: usize, mp: usize) -> Vec<Target> {
     let (mi, mpi) = (m as i64, mp as i64);
     let parity = |k: i64| if k.rem_euclid(2) == 0 { 1.0 } else { -1.0 };
-    let mut list = vec![Target { m: mi, mp, mirrored: false, sign: 1.0, alternating: false }];
+    let mut list = vec![Target {
+        m: mi,
+        mp,
+        mirrored: false,
+        sign: 1.0,
+        alternating: false,
+    }];
     if m != mp {
-        list.push(Target { m: mpi, mp: m, mirrored: false, sign: parity(mi - mpi), alternating: false });
+        list.push(Target {
+            m: mpi,
+            mp: m,
+            mirrored: false,
+            sign: parity(mi - mpi),
+            alternating: false,
+        });
     }
     if m != 0 {
-        list.push(Target { m: -mi, mp, mirrored: true, sign: parity(mpi), alternating: true });
+        list.push(Target {
+            m: -mi,
+            mp,
+            mirrored: true,
+            sign: parity(mpi),
+            alternating: true,
+        });
     }
     if m != mp && mp != 0 {
-        list.push(Target { m: -mpi, mp: m, mirrored: true, sign: parity(mpi), alternating: true });
+        list.push(Target {
+            m: -mpi,
+            mp: m,
+            mirrored: true,
+            sign: parity(mpi),
+            alternating: true,
+        });
     }
     list
 }
@@ -137,7 +161,10 @@ pub fn so3_correlation(f: &[Complex64], g: &[Complex64]) -> Result<So3Grid> {
     if g.len() != f.len() {
         return Err(SpectralError::ShapeMismatch {
             what: "second coefficient set",
-            expected: format!("{} values (the bandwidth of the first, {bandwidth})", f.len()),
+            expected: format!(
+                "{} values (the bandwidth of the first, {bandwidth})",
+                f.len()
+            ),
             got: format!("{} values", g.len()),
         });
     }
@@ -158,7 +185,11 @@ pub fn so3_correlation(f: &[Complex64], g: &[Complex64]) -> Result<So3Grid> {
             for (k, target) in targets(m, mp).iter().enumerate() {
                 for (offset, hl) in h.iter_mut().enumerate() {
                     let l = m + offset;
-                    let sign = if target.alternating && l % 2 == 1 { -target.sign } else { target.sign };
+                    let sign = if target.alternating && l % 2 == 1 {
+                        -target.sign
+                    } else {
+                        target.sign
+                    };
                     let product = f[coefficient_index(l, target.m)]
                         * g[coefficient_index(l, target.mp as i64)].conj()
                         * sign;
@@ -194,7 +225,8 @@ pub fn so3_correlation(f: &[Complex64], g: &[Complex64]) -> Result<So3Grid> {
                     let block = &sums[pair * block_len..(pair + 1) * block_len];
                     for (k, target) in pair_targets.iter().enumerate() {
                         let column = target.mp * n + target.m.rem_euclid(n as i64) as usize;
-                        let (re, im) = (&block[k * n..(k + 1) * n], &block[(4 + k) * n..(5 + k) * n]);
+                        let (re, im) =
+                            (&block[k * n..(k + 1) * n], &block[(4 + k) * n..(5 + k) * n]);
                         for (dj, slab) in chunk_slabs.chunks_exact_mut(slab_len).enumerate() {
                             let j = j0 + dj;
                             let jj = if target.mirrored { n - 1 - j } else { j };
@@ -210,26 +242,29 @@ pub fn so3_correlation(f: &[Complex64], g: &[Complex64]) -> Result<So3Grid> {
     // beta; tasks take CHUNK consecutive alphas for the same cache reuse.
     let fft_mp = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
     let mut values = vec![0.0; n * n * n];
-    values.par_chunks_mut(chunk * n * n).enumerate().for_each_init(
-        || (fft_mp.make_input_vec(), fft_mp.make_scratch_vec()),
-        |(spectrum, scratch), (chunk_index, out)| {
-            let a0 = chunk_index * chunk;
-            for j in 0..n {
-                let slab = &slabs[j * slab_len..(j + 1) * slab_len];
-                for (da, out_a) in out.chunks_exact_mut(n * n).enumerate() {
-                    for (mp, bin) in spectrum.iter_mut().enumerate().take(bandwidth) {
-                        *bin = slab[mp * n + a0 + da];
+    values
+        .par_chunks_mut(chunk * n * n)
+        .enumerate()
+        .for_each_init(
+            || (fft_mp.make_input_vec(), fft_mp.make_scratch_vec()),
+            |(spectrum, scratch), (chunk_index, out)| {
+                let a0 = chunk_index * chunk;
+                for j in 0..n {
+                    let slab = &slabs[j * slab_len..(j + 1) * slab_len];
+                    for (da, out_a) in out.chunks_exact_mut(n * n).enumerate() {
+                        for (mp, bin) in spectrum.iter_mut().enumerate().take(bandwidth) {
+                            *bin = slab[mp * n + a0 + da];
+                        }
+                        spectrum[bandwidth] = zero;
+                        // Exactly real for real functions; drop the rounding residue.
+                        spectrum[0].im = 0.0;
+                        fft_mp
+                            .process_with_scratch(spectrum, &mut out_a[j * n..(j + 1) * n], scratch)
+                            .expect("buffer sizes come from the plan");
                     }
-                    spectrum[bandwidth] = zero;
-                    // Exactly real for real functions; drop the rounding residue.
-                    spectrum[0].im = 0.0;
-                    fft_mp
-                        .process_with_scratch(spectrum, &mut out_a[j * n..(j + 1) * n], scratch)
-                        .expect("buffer sizes come from the plan");
                 }
-            }
-        },
-    );
+            },
+        );
     Ok(So3Grid { bandwidth, values })
 }
 

@@ -41,8 +41,8 @@ fn seed(m: i64, mp: i64, beta: f64) -> f64 {
         sign = -sign;
     }
     let half = 0.5 * beta;
-    let mut log_value = 0.5
-        * (ln_factorial(2 * j as usize) - ln_factorial(exp_cos) - ln_factorial(exp_sin));
+    let mut log_value =
+        0.5 * (ln_factorial(2 * j as usize) - ln_factorial(exp_cos) - ln_factorial(exp_sin));
     let (c, s) = (half.cos(), half.sin());
     if c < 0.0 && exp_cos % 2 == 1 {
         sign = -sign;
@@ -107,7 +107,10 @@ fn degree_run(m: i64, mp: i64, beta: f64, lmax: i64, out: &mut [f64]) {
 /// `m + l` and column `m' + l` (`(2l+1)^2` values).
 pub fn wigner_d_matrix(l: usize, beta: f64) -> Result<Vec<f64>> {
     if !beta.is_finite() {
-        return Err(SpectralError::NonFinite { what: "beta", index: 0 });
+        return Err(SpectralError::NonFinite {
+            what: "beta",
+            index: 0,
+        });
     }
     if l > 4096 {
         return Err(SpectralError::OutOfRange {
@@ -238,7 +241,9 @@ pub fn table(bandwidth: usize) -> Result<Arc<WignerTable>> {
     validate_bandwidth(bandwidth)?;
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
     // Holding the lock while building keeps two threads from building the same table.
-    let mut tables = cache.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    let mut tables = cache
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
     if let Some(table) = tables.get(&bandwidth) {
         return Ok(Arc::clone(table));
     }
@@ -280,7 +285,10 @@ mod tests {
             ];
             for (l, m, mp, value) in expected {
                 let got = d(l, m, mp, b);
-                assert!((got - value).abs() < 1e-14, "d^{l}_{m},{mp}({b}) = {got}, want {value}");
+                assert!(
+                    (got - value).abs() < 1e-14,
+                    "d^{l}_{m},{mp}({b}) = {got}, want {value}"
+                );
             }
         }
     }
@@ -297,7 +305,10 @@ mod tests {
                             .map(|k| matrix[r * size + k] * matrix[s * size + k])
                             .sum();
                         let want = if r == s { 1.0 } else { 0.0 };
-                        assert!((dot - want).abs() < 1e-11, "l={l} beta={beta} ({r},{s}) {dot}");
+                        assert!(
+                            (dot - want).abs() < 1e-11,
+                            "l={l} beta={beta} ({r},{s}) {dot}"
+                        );
                     }
                 }
             }
@@ -333,7 +344,11 @@ mod tests {
                 for lp in m..bandwidth {
                     let other = &block[(lp - m) * n_beta..(lp - m + 1) * n_beta];
                     let integral: f64 = (0..n_beta).map(|j| weights[j] * row[j] * other[j]).sum();
-                    let want = if l == lp { 2.0 / (2 * l + 1) as f64 } else { 0.0 };
+                    let want = if l == lp {
+                        2.0 / (2 * l + 1) as f64
+                    } else {
+                        0.0
+                    };
                     assert!((integral - want).abs() < 1e-13, "({m},{mp}) l={l} l'={lp}");
                 }
             }
