@@ -107,14 +107,13 @@ pub fn forward(grid: &[f64], bandwidth: usize) -> Result<Vec<Complex64>> {
     }
     let mut coefficients = vec![Complex64::new(0.0, 0.0); bandwidth * bandwidth];
     for m in 0..bandwidth {
-        let block = table.pair_block(m, 0);
         let row_spectrum = &weighted[m * n..(m + 1) * n];
         let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
         for l in m..bandwidth {
-            let d_row = &block[(l - m) * n..(l - m + 1) * n];
+            let d_row = table.degree_row(m, 0, l);
             let sum: Complex64 = row_spectrum
                 .iter()
-                .zip(d_row)
+                .zip(&d_row)
                 .map(|(value, &d)| value * d)
                 .sum();
             let coefficient = sum * harmonic_norm(l);
@@ -134,17 +133,18 @@ pub fn inverse(coefficients: &[Complex64]) -> Result<Vec<f64>> {
     let fft = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
     let mut spectrum = fft.make_input_vec();
     let mut row = fft.make_output_vec();
+    // d^l_{m0}(theta_j) for every m <= l < B, indexed [m][l - m][j].
+    let rows: Vec<Vec<Vec<f64>>> = (0..bandwidth)
+        .map(|m| (m..bandwidth).map(|l| table.degree_row(m, 0, l)).collect())
+        .collect();
     let mut grid = vec![0.0; n * n];
     for j in 0..n {
-        spectrum
-            .iter_mut()
-            .for_each(|s| *s = Complex64::new(0.0, 0.0));
+        spectrum.fill(Complex64::new(0.0, 0.0));
         for (m, bin) in spectrum.iter_mut().enumerate().take(bandwidth) {
-            let block = table.pair_block(m, 0);
             *bin = (m..bandwidth)
                 .map(|l| {
                     coefficients[coefficient_index(l, m as i64)]
-                        * (harmonic_norm(l) * block[(l - m) * n + j])
+                        * (harmonic_norm(l) * rows[m][l - m][j])
                 })
                 .sum();
         }

@@ -55,10 +55,6 @@ impl So3Grid {
     }
 }
 
-/// Consecutive betas (or alphas) handled by one task of the FFT stages: one
-/// cache line of f64.
-const CHUNK: usize = 8;
-
 /// Where a Wigner-d row block of pair `(m, m')` lands in the `(m, m')` plane.
 #[derive(Clone, Copy)]
 struct Target {
@@ -113,49 +109,114 @@ fn targets(m: usize, mp: usize) -> Vec<Target> {
     list
 }
 
-/// Sums over degrees of one pair block: `out[k][j] = sum_l h[l][k] block[l][j]`
-/// with `k < 4` the real and `4 <= k < 8` the imaginary parts of four targets.
+/// Degree sums of one pair over one beta chunk:
+/// `acc[k][jj] = sum_l h[l][k] block[l][jj]`, where `k < 4` are the real and
+/// `4 <= k < 8` the imaginary parts of the pair's four targets.
 #[inline(always)]
-fn degree_sums<const FUSED: bool>(h: &[[f64; 8]], block: &[f64], n_beta: usize, out: &mut [f64]) {
-    for jb in (0..n_beta).step_by(4) {
-        let mut acc = [[0.0f64; 4]; 8];
-        for (l, hl) in h.iter().enumerate() {
-            let t = &block[l * n_beta + jb..l * n_beta + jb + 4];
-            for k in 0..8 {
-                for q in 0..4 {
-                    acc[k][q] = if FUSED {
-                        hl[k].mul_add(t[q], acc[k][q])
-                    } else {
-                        acc[k][q] + hl[k] * t[q]
-                    };
+fn degree_sums<const FUSED: bool>(
+    h: &[[f64; 8]],
+    block: &[f64],
+    chunk_len: usize,
+    acc: &mut [[f64; 8]; 8],
+) {
+    if chunk_len == 8 {
+        // Two halves of four betas: eight 4-wide accumulators each fit the registers.
+        for half in 0..2 {
+            let mut sums = [[0.0f64; 4]; 8];
+            for (hl, row) in h.iter().zip(block.chunks_exact(8)) {
+                let t = &row[4 * half..4 * half + 4];
+                for k in 0..8 {
+                    for q in 0..4 {
+                        sums[k][q] = if FUSED {
+                            hl[k].mul_add(t[q], sums[k][q])
+                        } else {
+                            sums[k][q] + hl[k] * t[q]
+                        };
+                    }
                 }
             }
+            for k in 0..8 {
+                acc[k][4 * half..4 * half + 4].copy_from_slice(&sums[k]);
+            }
         }
-        for (k, values) in acc.iter().enumerate() {
-            out[k * n_beta + jb..k * n_beta + jb + 4].copy_from_slice(values);
+    } else {
+        for row in acc.iter_mut() {
+            row.fill(0.0);
+        }
+        for (hl, row) in h.iter().zip(block.chunks_exact(chunk_len)) {
+            for k in 0..8 {
+                for (jj, &t) in row.iter().enumerate() {
+                    acc[k][jj] += hl[k] * t;
+                }
+            }
         }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn degree_sums_avx2(h: &[[f64; 8]], block: &[f64], n_beta: usize, out: &mut [f64]) {
-    degree_sums::<true>(h, block, n_beta, out);
+fn degree_sums_avx2(h: &[[f64; 8]], block: &[f64], chunk_len: usize, acc: &mut [[f64; 8]; 8]) {
+    degree_sums::<true>(h, block, chunk_len, acc);
 }
 
 /// [`degree_sums`] with the widest instructions this processor has.
-fn degree_sums_dispatch(h: &[[f64; 8]], block: &[f64], n_beta: usize, out: &mut [f64]) {
+fn degree_sums_dispatch(h: &[[f64; 8]], block: &[f64], chunk_len: usize, acc: &mut [[f64; 8]; 8]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the features the function was compiled for are present.
-        unsafe { degree_sums_avx2(h, block, n_beta, out) };
+        unsafe { degree_sums_avx2(h, block, chunk_len, acc) };
         return;
     }
-    degree_sums::<false>(h, block, n_beta, out);
+    degree_sums::<false>(h, block, chunk_len, acc);
+}
+
+/// Rows of the output written by parallel tasks, each row by exactly one task:
+/// a task owns a set of betas, and the output is laid out `[alpha][beta][gamma]`,
+/// so its rows are strided and cannot be handed out as contiguous chunks.
+struct DisjointRows<'a> {
+    start: *mut f64,
+    row_len: usize,
+    rows: usize,
+    _buffer: std::marker::PhantomData<&'a mut [f64]>,
+}
+
+// SAFETY: tasks write disjoint rows (see `write`), so sharing the pointer is sound.
+unsafe impl Sync for DisjointRows<'_> {}
+
+impl<'a> DisjointRows<'a> {
+    fn new(buffer: &'a mut [f64], row_len: usize) -> Self {
+        Self {
+            start: buffer.as_mut_ptr(),
+            row_len,
+            rows: buffer.len() / row_len,
+            _buffer: std::marker::PhantomData,
+        }
+    }
+
+    /// Copies `data` into row `row`.
+    ///
+    /// # Safety
+    /// No other thread may write the same row concurrently.
+    unsafe fn write(&self, row: usize, data: &[f64]) {
+        assert!(row < self.rows && data.len() == self.row_len);
+        // SAFETY: the row lies inside the buffer (checked above) and, by the
+        // caller's contract, no one else touches it meanwhile.
+        unsafe {
+            std::ptr::copy_nonoverlapping(
+                data.as_ptr(),
+                self.start.add(row * self.row_len),
+                self.row_len,
+            )
+        };
+    }
 }
 
 /// `C(R)` on the SOFT grid for the coefficients `f` and `g` of two real
 /// functions of the same bandwidth (see the module documentation).
+///
+/// One parallel task per pair of mirrored beta chunks (`beta` and `pi - beta`
+/// share table blocks): it sums the degrees of every order pair for its betas,
+/// then runs both FFTs and writes its rows of the output.
 pub fn so3_correlation(f: &[Complex64], g: &[Complex64]) -> Result<So3Grid> {
     let bandwidth = check_real_function(f)?;
     if g.len() != f.len() {
@@ -170,101 +231,108 @@ pub fn so3_correlation(f: &[Complex64], g: &[Complex64]) -> Result<So3Grid> {
     }
     check_real_function(g)?;
     let n = 2 * bandwidth;
-    crate::memory::ensure_fits("the SO(3) correlation", (3 * n * n * n * 8) as u64)?;
+    crate::memory::ensure_fits("the SO(3) correlation", (n * n * n * 8) as u64)?;
     let table = wigner::table(bandwidth)?;
+    let chunk_len = table.chunk_len();
+    let n_chunks = table.chunk_count();
 
-    // Step 1: degree sums of every pair block, for its four targets.
-    let block_len = 8 * n;
-    let mut sums = vec![0.0; pair_count(bandwidth) * block_len];
-    sums.par_chunks_mut(block_len)
-        .enumerate()
-        .for_each_init(Vec::new, |h, (pair, out)| {
-            let (m, mp) = pair_orders(pair);
-            h.clear();
-            h.resize(bandwidth - m, [0.0; 8]);
-            for (k, target) in targets(m, mp).iter().enumerate() {
-                for (offset, hl) in h.iter_mut().enumerate() {
-                    let l = m + offset;
-                    let sign = if target.alternating && l % 2 == 1 {
-                        -target.sign
-                    } else {
-                        target.sign
-                    };
-                    let product = f[coefficient_index(l, target.m)]
-                        * g[coefficient_index(l, target.mp as i64)].conj()
-                        * sign;
-                    hl[k] = product.re;
-                    hl[4 + k] = product.im;
-                }
-            }
-            degree_sums_dispatch(h, table.pair_block(m, mp), n, out);
-        });
-
-    // Step 2a: per beta_j, place S_{m m'} in rows m' with m along the row, and
-    // inverse-FFT each row over m to alpha: slab_j[m'][alpha]. Tasks take
-    // CHUNK consecutive betas so that every cache line of `sums` read serves all.
-    let fft_m = FftPlanner::<f64>::new().plan_fft_inverse(n);
+    // Products f_l^m conj(g_l^m') with the signs of the symmetries, per table row.
     let all_targets: Vec<Vec<Target>> = (0..pair_count(bandwidth))
         .map(|pair| {
             let (m, mp) = pair_orders(pair);
             targets(m, mp)
         })
         .collect();
+    let mut h = vec![[0.0f64; 8]; table.rows_per_chunk()];
+    for (pair, pair_targets) in all_targets.iter().enumerate() {
+        let (m, _) = pair_orders(pair);
+        for (offset, hl) in h[table.pair_rows(pair)].iter_mut().enumerate() {
+            let l = m + offset;
+            for (k, target) in pair_targets.iter().enumerate() {
+                let sign = if target.alternating && l % 2 == 1 {
+                    -target.sign
+                } else {
+                    target.sign
+                };
+                let product = f[coefficient_index(l, target.m)]
+                    * g[coefficient_index(l, target.mp as i64)].conj()
+                    * sign;
+                hl[k] = product.re;
+                hl[4 + k] = product.im;
+            }
+        }
+    }
+
+    let fft_m = FftPlanner::<f64>::new().plan_fft_inverse(n);
+    let fft_mp = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
     let zero = Complex64::new(0.0, 0.0);
     let slab_len = bandwidth * n;
-    let chunk = CHUNK.min(n);
-    let mut slabs = vec![zero; n * slab_len];
-    slabs
-        .par_chunks_mut(chunk * slab_len)
-        .enumerate()
-        .for_each_init(
-            || vec![zero; fft_m.get_inplace_scratch_len()],
-            |scratch, (chunk_index, chunk_slabs)| {
-                let j0 = chunk_index * chunk;
-                for (pair, pair_targets) in all_targets.iter().enumerate() {
-                    let block = &sums[pair * block_len..(pair + 1) * block_len];
-                    for (k, target) in pair_targets.iter().enumerate() {
-                        let column = target.mp * n + target.m.rem_euclid(n as i64) as usize;
-                        let (re, im) =
-                            (&block[k * n..(k + 1) * n], &block[(4 + k) * n..(5 + k) * n]);
-                        for (dj, slab) in chunk_slabs.chunks_exact_mut(slab_len).enumerate() {
-                            let j = j0 + dj;
-                            let jj = if target.mirrored { n - 1 - j } else { j };
-                            slab[column] = Complex64::new(re[jj], im[jj]);
-                        }
-                    }
-                }
-                fft_m.process_with_scratch(chunk_slabs, scratch);
-            },
-        );
-
-    // Step 2b: per alpha, the complex-to-real FFT over m' to gamma for every
-    // beta; tasks take CHUNK consecutive alphas for the same cache reuse.
-    let fft_mp = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
     let mut values = vec![0.0; n * n * n];
-    values
-        .par_chunks_mut(chunk * n * n)
-        .enumerate()
-        .for_each_init(
-            || (fft_mp.make_input_vec(), fft_mp.make_scratch_vec()),
-            |(spectrum, scratch), (chunk_index, out)| {
-                let a0 = chunk_index * chunk;
-                for j in 0..n {
-                    let slab = &slabs[j * slab_len..(j + 1) * slab_len];
-                    for (da, out_a) in out.chunks_exact_mut(n * n).enumerate() {
-                        for (mp, bin) in spectrum.iter_mut().enumerate().take(bandwidth) {
-                            *bin = slab[mp * n + a0 + da];
-                        }
-                        spectrum[bandwidth] = zero;
-                        // Exactly real for real functions; drop the rounding residue.
-                        spectrum[0].im = 0.0;
-                        fft_mp
-                            .process_with_scratch(spectrum, &mut out_a[j * n..(j + 1) * n], scratch)
-                            .expect("buffer sizes come from the plan");
+    let rows = DisjointRows::new(&mut values, n);
+    (0..n_chunks / 2).into_par_iter().for_each_init(
+        || {
+            (
+                vec![zero; 2 * chunk_len * slab_len],
+                vec![zero; fft_m.get_inplace_scratch_len()],
+                fft_mp.make_input_vec(),
+                fft_mp.make_output_vec(),
+                fft_mp.make_scratch_vec(),
+            )
+        },
+        |(slabs, scratch, spectrum, row, c2r_scratch), chunk| {
+            let mirror = n_chunks - 1 - chunk;
+            // Slab s holds S_{m m'} at beta s of this task, rows m', columns m mod 2B.
+            slabs.fill(zero);
+            let (mut own, mut other) = ([[0.0; 8]; 8], [[0.0; 8]; 8]);
+            for (pair, pair_targets) in all_targets.iter().enumerate() {
+                let hp = &h[table.pair_rows(pair)];
+                degree_sums_dispatch(hp, table.chunk_block(chunk, pair), chunk_len, &mut own);
+                degree_sums_dispatch(hp, table.chunk_block(mirror, pair), chunk_len, &mut other);
+                for (k, target) in pair_targets.iter().enumerate() {
+                    let column = target.mp * n + target.m.rem_euclid(n as i64) as usize;
+                    for jj in 0..chunk_len {
+                        // A mirrored target at beta reads the block at pi - beta.
+                        let (here, there) = if target.mirrored {
+                            let rj = chunk_len - 1 - jj;
+                            (
+                                Complex64::new(other[k][rj], other[4 + k][rj]),
+                                Complex64::new(own[k][rj], own[4 + k][rj]),
+                            )
+                        } else {
+                            (
+                                Complex64::new(own[k][jj], own[4 + k][jj]),
+                                Complex64::new(other[k][jj], other[4 + k][jj]),
+                            )
+                        };
+                        slabs[jj * slab_len + column] = here;
+                        slabs[(chunk_len + jj) * slab_len + column] = there;
                     }
                 }
-            },
-        );
+            }
+            for (s, slab) in slabs.chunks_exact_mut(slab_len).enumerate() {
+                let j = if s < chunk_len {
+                    chunk * chunk_len + s
+                } else {
+                    mirror * chunk_len + s - chunk_len
+                };
+                // Over m to alpha, then complex-to-real over m' to gamma.
+                fft_m.process_with_scratch(slab, scratch);
+                for a in 0..n {
+                    for (mp, bin) in spectrum.iter_mut().enumerate().take(bandwidth) {
+                        *bin = slab[mp * n + a];
+                    }
+                    spectrum[bandwidth] = zero;
+                    // Exactly real for real functions; drop the rounding residue.
+                    spectrum[0].im = 0.0;
+                    fft_mp
+                        .process_with_scratch(spectrum, row, c2r_scratch)
+                        .expect("buffer sizes come from the plan");
+                    // SAFETY: row (a, j) belongs to the task that owns beta j.
+                    unsafe { rows.write(a * n + j, row) };
+                }
+            }
+        },
+    );
     Ok(So3Grid { bandwidth, values })
 }
 

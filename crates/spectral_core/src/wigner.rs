@@ -137,12 +137,17 @@ pub fn wigner_d_matrix(l: usize, beta: f64) -> Result<Vec<f64>> {
 /// Values of `d^l_{m m'}(beta_j)` for one bandwidth `B`: every order pair
 /// `B > m >= m' >= 0` (the others follow by symmetry), every degree
 /// `m <= l < B`, every grid colatitude `beta_j = pi (2j+1) / 4B`, `j < 2B`.
-/// Layout: pair-major, then degree, then `j` (contiguous), so that the
-/// correlation kernels stream rows of `2B` values.
+///
+/// Layout: the betas are cut into chunks of [`WignerTable::chunk_len`]
+/// consecutive values (one cache line); chunk-major, then pair, then degree,
+/// then the betas of the chunk. A task of the correlation that owns a chunk
+/// thus streams one contiguous stretch of the table.
 #[derive(Debug)]
 pub struct WignerTable {
     bandwidth: usize,
-    /// Start of each pair's block, in units of `2B`-value rows.
+    chunk_len: usize,
+    /// First row (degree `m` of the pair) of each pair within a chunk; one
+    /// more entry at the end holds the row count of a chunk.
     pair_row_start: Vec<usize>,
     values: Vec<f64>,
 }
@@ -152,6 +157,7 @@ impl WignerTable {
     pub fn new(bandwidth: usize) -> Result<Self> {
         validate_bandwidth(bandwidth)?;
         let n_beta = 2 * bandwidth;
+        let chunk_len = (n_beta / 2).min(8);
         let mut pair_row_start = Vec::with_capacity(pair_count(bandwidth) + 1);
         let mut rows = 0;
         for m in 0..bandwidth {
@@ -162,30 +168,40 @@ impl WignerTable {
         }
         pair_row_start.push(rows);
         crate::memory::ensure_fits("the Wigner d table", (rows * n_beta * 8) as u64)?;
-        let mut values = vec![0.0; rows * n_beta];
         let betas: Vec<f64> = (0..n_beta).map(|j| theta(j, bandwidth)).collect();
-        // Split the flat buffer into one block per pair, then fill blocks in parallel.
-        let mut blocks: Vec<(usize, &mut [f64])> = Vec::with_capacity(pair_count(bandwidth));
-        let mut rest = values.as_mut_slice();
-        for pair in 0..pair_count(bandwidth) {
-            let len = (pair_row_start[pair + 1] - pair_row_start[pair]) * n_beta;
-            let (block, tail) = rest.split_at_mut(len);
-            blocks.push((pair, block));
-            rest = tail;
-        }
-        blocks.into_par_iter().for_each(|(pair, block)| {
-            let (m, mp) = pair_orders(pair);
-            let degrees = bandwidth - m;
-            let mut run = vec![0.0; degrees];
-            for (j, &beta) in betas.iter().enumerate() {
-                degree_run(m as i64, mp as i64, beta, bandwidth as i64 - 1, &mut run);
-                for (offset, &value) in run.iter().enumerate() {
-                    block[offset * n_beta + j] = value;
+        // Degree runs per pair, computed in parallel, then placed in chunk layout.
+        let runs: Vec<Vec<f64>> = (0..pair_count(bandwidth))
+            .into_par_iter()
+            .map(|pair| {
+                let (m, mp) = pair_orders(pair);
+                let degrees = bandwidth - m;
+                let mut run = vec![0.0; degrees * n_beta]; // [j][l]
+                for (j, &beta) in betas.iter().enumerate() {
+                    let out = &mut run[j * degrees..(j + 1) * degrees];
+                    degree_run(m as i64, mp as i64, beta, bandwidth as i64 - 1, out);
                 }
-            }
-        });
+                run
+            })
+            .collect();
+        let mut values = vec![0.0; rows * n_beta];
+        values
+            .par_chunks_mut(rows * chunk_len)
+            .enumerate()
+            .for_each(|(chunk, block)| {
+                for (pair, run) in runs.iter().enumerate() {
+                    let degrees = pair_row_start[pair + 1] - pair_row_start[pair];
+                    for offset in 0..degrees {
+                        let row = (pair_row_start[pair] + offset) * chunk_len;
+                        for jj in 0..chunk_len {
+                            let j = chunk * chunk_len + jj;
+                            block[row + jj] = run[j * degrees + offset];
+                        }
+                    }
+                }
+            });
         Ok(Self {
             bandwidth,
+            chunk_len,
             pair_row_start,
             values,
         })
@@ -196,13 +212,44 @@ impl WignerTable {
         self.bandwidth
     }
 
-    /// The rows `d^l_{m m'}(beta_j)` of pair `(m, m')`, `B > m >= m' >= 0`:
-    /// `B - m` rows (degrees `l = m .. B-1`) of `2B` values (`j = 0 .. 2B-1`).
-    pub fn pair_block(&self, m: usize, mp: usize) -> &[f64] {
-        debug_assert!(mp <= m && m < self.bandwidth);
+    /// Consecutive betas per chunk (8, or `B` for `B < 8`).
+    pub fn chunk_len(&self) -> usize {
+        self.chunk_len
+    }
+
+    /// Number of beta chunks (`2B / chunk_len`, always even).
+    pub fn chunk_count(&self) -> usize {
+        2 * self.bandwidth / self.chunk_len
+    }
+
+    /// Rows of pair number `pair` within a chunk (one row per degree `l = m .. B-1`).
+    pub fn pair_rows(&self, pair: usize) -> std::ops::Range<usize> {
+        self.pair_row_start[pair]..self.pair_row_start[pair + 1]
+    }
+
+    /// Rows in one chunk, over all pairs.
+    pub fn rows_per_chunk(&self) -> usize {
+        self.pair_row_start[pair_count(self.bandwidth)]
+    }
+
+    /// `d^l_{m m'}(beta_j)` for the betas of `chunk`, pair number `pair`:
+    /// `B - m` rows (degrees `l = m .. B-1`) of `chunk_len` values.
+    pub fn chunk_block(&self, chunk: usize, pair: usize) -> &[f64] {
+        let base = chunk * self.rows_per_chunk();
+        let rows = self.pair_rows(pair);
+        &self.values[(base + rows.start) * self.chunk_len..(base + rows.end) * self.chunk_len]
+    }
+
+    /// `d^l_{m m'}(beta_j)` for all `2B` betas, `B > m >= m' >= 0`, `m <= l < B`.
+    pub fn degree_row(&self, m: usize, mp: usize, l: usize) -> Vec<f64> {
+        debug_assert!(mp <= m && m <= l && l < self.bandwidth);
         let pair = pair_index(m, mp);
-        let n_beta = 2 * self.bandwidth;
-        &self.values[self.pair_row_start[pair] * n_beta..self.pair_row_start[pair + 1] * n_beta]
+        (0..self.chunk_count())
+            .flat_map(|chunk| {
+                let block = self.chunk_block(chunk, pair);
+                block[(l - m) * self.chunk_len..(l - m + 1) * self.chunk_len].to_vec()
+            })
+            .collect()
     }
 
     /// Bytes held by the table.
@@ -333,16 +380,16 @@ mod tests {
         let weights = crate::s2_grid::quadrature_weights(bandwidth);
         let n_beta = 2 * bandwidth;
         for (m, mp) in [(0, 0), (3, 1), (7, 7), (5, 0)] {
-            let block = table.pair_block(m, mp);
+            let rows: Vec<Vec<f64>> = (m..bandwidth).map(|l| table.degree_row(m, mp, l)).collect();
             for l in m..bandwidth {
-                let row = &block[(l - m) * n_beta..(l - m + 1) * n_beta];
+                let row = &rows[l - m];
                 for (j, &value) in row.iter().enumerate() {
                     let want = d(l, m as i64, mp as i64, theta(j, bandwidth));
                     assert!((value - want).abs() < 1e-14);
                 }
                 // int_0^pi d^l d^l' sin = 2/(2l+1) delta_ll'
                 for lp in m..bandwidth {
-                    let other = &block[(lp - m) * n_beta..(lp - m + 1) * n_beta];
+                    let other = &rows[lp - m];
                     let integral: f64 = (0..n_beta).map(|j| weights[j] * row[j] * other[j]).sum();
                     let want = if l == lp {
                         2.0 / (2 * l + 1) as f64
