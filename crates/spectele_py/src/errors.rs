@@ -1,0 +1,60 @@
+//! The one place where core errors become Python exceptions. The exception
+//! classes live in `spectele.errors` (Python), so that they can inherit both
+//! from `SpecteleError` and from the fitting builtin (`ValueError`, `MemoryError`).
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use pyo3::prelude::*;
+use spectral_core::SpectralError;
+
+/// Name of the `spectele.errors` class for a core error.
+fn class_name(error: &SpectralError) -> &'static str {
+    match error {
+        SpectralError::InvalidBandwidth { .. } => "BandwidthError",
+        SpectralError::ShapeMismatch { .. } => "ShapeError",
+        SpectralError::NonFinite { .. } => "NonFiniteError",
+        SpectralError::Empty { .. } => "EmptyInputError",
+        SpectralError::ZeroNormal { .. } => "NormalError",
+        SpectralError::OutOfRange { .. } => "OutOfRangeError",
+        SpectralError::NotRealFunction { .. } => "NotRealFunctionError",
+        SpectralError::TooLarge { .. } => "TooLargeError",
+    }
+}
+
+/// A Python exception of the class that matches `error`, carrying its message.
+pub fn to_py_err(py: Python<'_>, error: SpectralError) -> PyErr {
+    raise(py, class_name(&error), error.to_string())
+}
+
+fn raise(py: Python<'_>, class: &str, message: String) -> PyErr {
+    match py
+        .import("spectele.errors")
+        .and_then(|module| module.getattr(class))
+        .and_then(|cls| cls.call1((message.clone(),)))
+    {
+        Ok(instance) => PyErr::from_value(instance),
+        Err(import_error) => import_error,
+    }
+}
+
+/// Runs `work` without the GIL, turning core errors into exceptions and any
+/// panic into `SpecteleError` (a panic must never unwind into Python).
+pub fn run_released<T, F>(py: Python<'_>, work: F) -> PyResult<T>
+where
+    F: FnOnce() -> spectral_core::Result<T> + Send,
+    T: Send,
+{
+    let outcome = py.allow_threads(|| catch_unwind(AssertUnwindSafe(work)));
+    match outcome {
+        Ok(Ok(value)) => Ok(value),
+        Ok(Err(error)) => Err(to_py_err(py, error)),
+        Err(panic) => {
+            let detail = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(raise(py, "SpecteleError", format!("internal error in spectele's core: {detail}")))
+        }
+    }
+}

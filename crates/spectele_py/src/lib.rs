@@ -1,0 +1,20 @@
+//! `spectele._core`: the native module of the spectele Python package. Each
+//! file mirrors one part of the core; the public, documented API is the
+//! Python package (`spectele.spectral`), which validates and wraps these.
+
+use pyo3::prelude::*;
+
+mod errors;
+mod spectral;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(spectral::sh_coefficients, m)?)?;
+    m.add_function(wrap_pyfunction!(spectral::sh_synthesis, m)?)?;
+    m.add_function(wrap_pyfunction!(spectral::so3_correlation, m)?)?;
+    m.add_function(wrap_pyfunction!(spectral::wigner_d, m)?)?;
+    m.add_function(wrap_pyfunction!(spectral::egi, m)?)?;
+    m.add_function(wrap_pyfunction!(spectral::begi, m)?)?;
+    m.add_function(wrap_pyfunction!(spectral::rotation_peaks, m)?)?;
+    Ok(())
+}

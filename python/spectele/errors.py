@@ -1,0 +1,57 @@
+"""Exceptions raised by spectele.
+
+Every error is a :class:`SpecteleError`; most are also the builtin that fits
+(``ValueError`` for bad arguments, ``MemoryError`` for requests too large for
+the machine), so ``except ValueError`` works as users expect.
+"""
+
+from __future__ import annotations
+
+
+class SpecteleError(Exception):
+    """Base class of every error spectele raises."""
+
+
+class BandwidthError(SpecteleError, ValueError):
+    """A bandwidth that is not a power of two in the supported range."""
+
+
+class ShapeError(SpecteleError, ValueError):
+    """An array of the wrong shape, length or dtype."""
+
+
+class NonFiniteError(SpecteleError, ValueError):
+    """NaN or infinite values where finite numbers are needed."""
+
+
+class EmptyInputError(SpecteleError, ValueError):
+    """An empty input where at least one element is needed."""
+
+
+class NormalError(SpecteleError, ValueError):
+    """A normal vector of (almost) zero length."""
+
+
+class OutOfRangeError(SpecteleError, ValueError):
+    """A value outside the accepted range."""
+
+
+class NotRealFunctionError(SpecteleError, ValueError):
+    """Harmonic coefficients that do not describe a real function on the sphere."""
+
+
+class TooLargeError(SpecteleError, MemoryError):
+    """A request that would need more memory than the machine has."""
+
+
+__all__ = [
+    "BandwidthError",
+    "EmptyInputError",
+    "NonFiniteError",
+    "NormalError",
+    "NotRealFunctionError",
+    "OutOfRangeError",
+    "ShapeError",
+    "SpecteleError",
+    "TooLargeError",
+]

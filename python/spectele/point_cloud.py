@@ -1,0 +1,80 @@
+"""Point clouds with surface normals, the data every stage works on."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validate import real_array, vectors
+from .errors import NormalError, ShapeError
+
+FloatArray = NDArray[np.float64]
+
+#: Normals shorter than this have no direction and are rejected.
+MIN_NORMAL_LENGTH = 1e-9
+
+
+class PointCloud:
+    """``N`` points with unit normals, float64 ``(N, 3)`` arrays in one frame (metres).
+
+    Normals are normalised on construction; a zero-length normal is an error.
+    """
+
+    __slots__ = ("_normals", "_points")
+
+    def __init__(self, points: ArrayLike, normals: ArrayLike) -> None:
+        p = vectors(points, "points")
+        n = vectors(normals, "normals")
+        if n.shape != p.shape:
+            raise ShapeError(
+                f"points and normals must have the same shape, got {p.shape} and {n.shape}"
+            )
+        length = np.linalg.norm(n, axis=1)
+        short = np.flatnonzero(length < MIN_NORMAL_LENGTH)
+        if short.size:
+            raise NormalError(
+                f"normal {int(short[0])} has length {length[short[0]]:.3e}; normals must be non-zero"
+            )
+        self._points = p
+        self._normals = n / length[:, None]
+        self._points.flags.writeable = False
+        self._normals.flags.writeable = False
+
+    @property
+    def points(self) -> FloatArray:
+        """``(N, 3)`` coordinates (read-only)."""
+        return self._points
+
+    @property
+    def normals(self) -> FloatArray:
+        """``(N, 3)`` unit normals (read-only)."""
+        return self._normals
+
+    def __len__(self) -> int:
+        return int(self._points.shape[0])
+
+    def __repr__(self) -> str:
+        return f"PointCloud({len(self)} points)"
+
+    def transformed(self, T_new_old: ArrayLike) -> PointCloud:
+        """The cloud mapped by the 4x4 pose ``T_new_old`` (points moved, normals rotated)."""
+        T = real_array(T_new_old, "T_new_old", 2, "(4, 4)")
+        if T.shape != (4, 4):
+            raise ShapeError(f"T_new_old must have shape (4, 4), got shape {T.shape}")
+        rotation, translation = T[:3, :3], T[:3, 3]
+        return PointCloud(self._points @ rotation.T + translation, self._normals @ rotation.T)
+
+    def bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Lower and upper corners of the axis-aligned bounding box."""
+        return self._points.min(axis=0), self._points.max(axis=0)
+
+    def __eq__(self, other: Any) -> bool:
+        return (
+            isinstance(other, PointCloud)
+            and np.array_equal(self._points, other._points)
+            and np.array_equal(self._normals, other._normals)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
