@@ -27,9 +27,11 @@ fn bench_so3(c: &mut Criterion) {
         let f = coefficients(bandwidth, 0.0);
         let g = coefficients(bandwidth, 0.4);
         wigner::table(bandwidth).unwrap();
-        group.bench_with_input(BenchmarkId::from_parameter(bandwidth), &bandwidth, |b, _| {
-            b.iter(|| so3_correlation(&f, &g).unwrap())
-        });
+        group.bench_with_input(
+            BenchmarkId::from_parameter(bandwidth),
+            &bandwidth,
+            |b, _| b.iter(|| so3_correlation(&f, &g).unwrap()),
+        );
     }
     group.finish();
 }
@@ -40,9 +42,11 @@ fn bench_sht(c: &mut Criterion) {
         let n = 2 * bandwidth;
         let grid: Vec<f64> = (0..n * n).map(|i| (i as f64 * 0.37).sin()).collect();
         wigner::table(bandwidth).unwrap();
-        group.bench_with_input(BenchmarkId::from_parameter(bandwidth), &bandwidth, |b, &bw| {
-            b.iter(|| sht::forward(&grid, bw).unwrap())
-        });
+        group.bench_with_input(
+            BenchmarkId::from_parameter(bandwidth),
+            &bandwidth,
+            |b, &bw| b.iter(|| sht::forward(&grid, bw).unwrap()),
+        );
     }
     group.finish();
 }
@@ -51,9 +55,11 @@ fn bench_wigner_table(c: &mut Criterion) {
     let mut group = c.benchmark_group("wigner_table_build");
     group.sample_size(10);
     for bandwidth in [32, 64] {
-        group.bench_with_input(BenchmarkId::from_parameter(bandwidth), &bandwidth, |b, &bw| {
-            b.iter(|| wigner::WignerTable::new(bw).unwrap())
-        });
+        group.bench_with_input(
+            BenchmarkId::from_parameter(bandwidth),
+            &bandwidth,
+            |b, &bw| b.iter(|| wigner::WignerTable::new(bw).unwrap()),
+        );
     }
     group.finish();
 }

@@ -25,10 +25,15 @@ pub enum SpectralError {
 
     /// An input that must hold at least one element is empty.
     #[error("{what} is empty; at least one {unit} is needed")]
-    Empty { what: &'static str, unit: &'static str },
+    Empty {
+        what: &'static str,
+        unit: &'static str,
+    },
 
     /// A normal vector that cannot be turned into a direction.
-    #[error("normal {index} has length {length:.3e}; normals must be non-zero (they are normalised)")]
+    #[error(
+        "normal {index} has length {length:.3e}; normals must be non-zero (they are normalised)"
+    )]
     ZeroNormal { index: usize, length: f64 },
 
     /// A value outside the range the function accepts.

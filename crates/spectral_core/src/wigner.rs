@@ -252,6 +252,33 @@ impl WignerTable {
             .collect()
     }
 
+    /// `d^l_{m m'}(beta_j)` for any orders `|m|, |m'| <= l < B`, read from the
+    /// stored pairs through the symmetries of d.
+    pub fn value(&self, l: usize, m: i64, mp: i64, j: usize) -> f64 {
+        let n_beta = 2 * self.bandwidth;
+        let (mut a, mut b, mut j, mut sign) = (m, mp, j, 1.0);
+        if b < 0 {
+            // d_{a b} = (-1)^(a-b) d_{-a -b}
+            sign *= parity(a - b);
+            (a, b) = (-a, -b);
+        }
+        if a < 0 {
+            // d_{a b}(beta) = (-1)^(l+b) d_{-a b}(pi - beta)
+            sign *= parity(l as i64 + b);
+            a = -a;
+            j = n_beta - 1 - j;
+        }
+        if a < b {
+            // d_{a b} = (-1)^(a-b) d_{b a}
+            sign *= parity(a - b);
+            (a, b) = (b, a);
+        }
+        let (a, b) = (a as usize, b as usize);
+        let chunk = j / self.chunk_len;
+        let block = self.chunk_block(chunk, pair_index(a, b));
+        sign * block[(l - a) * self.chunk_len + j % self.chunk_len]
+    }
+
     /// Bytes held by the table.
     pub fn size_bytes(&self) -> usize {
         self.values.len() * std::mem::size_of::<f64>()
@@ -397,6 +424,25 @@ mod tests {
                         0.0
                     };
                     assert!((integral - want).abs() < 1e-13, "({m},{mp}) l={l} l'={lp}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn symmetric_lookup_covers_every_order_pair() {
+        let bandwidth = 8;
+        let table = WignerTable::new(bandwidth).unwrap();
+        for j in [0, 3, 12, 15] {
+            for l in 0..bandwidth {
+                let matrix = wigner_d_matrix(l, theta(j, bandwidth)).unwrap();
+                let size = 2 * l + 1;
+                let li = l as i64;
+                for m in -li..=li {
+                    for mp in -li..=li {
+                        let want = matrix[(m + li) as usize * size + (mp + li) as usize];
+                        assert!((table.value(l, m, mp, j) - want).abs() < 1e-14);
+                    }
                 }
             }
         }

@@ -1,6 +1,9 @@
 //! End-to-end checks of the R^3 translation search: voxelize, 3-D FFT,
 //! phase correlation and sub-voxel peak refinement.
 
+// Per-axis loops index several arrays at once; iterators would obscure that.
+#![allow(clippy::needless_range_loop)]
+
 use num_complex::Complex64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -45,7 +48,7 @@ fn fourier_shifted_pair(shape: [usize; 3], t: [f64; 3], seed: u64) -> (Vec<f64>,
             k as f64
         }
     };
-    let nyquist = |k: usize, n: usize| n % 2 == 0 && 2 * k == n;
+    let nyquist = |k: usize, n: usize| n.is_multiple_of(2) && 2 * k == n;
     let mut f_spec = g_spec.clone();
     for kz in 0..nz / 2 + 1 {
         for ky in 0..ny {

@@ -45,7 +45,10 @@ fn fast_correlation_equals_the_integral_on_the_whole_grid() {
                 }
             }
         }
-        assert!(worst < 1e-9 * scale, "B={bandwidth}: worst error {worst:e}, scale {scale:e}");
+        assert!(
+            worst < 1e-9 * scale,
+            "B={bandwidth}: worst error {worst:e}, scale {scale:e}"
+        );
     }
 }
 
@@ -90,4 +93,3 @@ fn mismatched_or_non_real_coefficients_are_rejected() {
     bad[0].im = 1.0;
     assert!(so3_correlation(&bad, &f).is_err());
 }
-

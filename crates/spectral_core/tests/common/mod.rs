@@ -59,7 +59,11 @@ pub fn random_real_coefficients(bandwidth: usize, seed: u64) -> Vec<Complex64> {
 
 /// Unit vector of colatitude `theta` and longitude `phi`.
 pub fn direction(theta: f64, phi: f64) -> [f64; 3] {
-    [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()]
+    [
+        theta.sin() * phi.cos(),
+        theta.sin() * phi.sin(),
+        theta.cos(),
+    ]
 }
 
 /// Colatitude and longitude of a unit vector (atan2 keeps full precision at the poles).

@@ -1,0 +1,577 @@
+//! Real-to-complex 3-D FFT over row-major `[nx][ny][nz]` grids (z fastest),
+//! the work horse of the R^3 phase correlation.
+//!
+//! The forward transform runs per x-slab: real-to-complex rows along z
+//! (`realfft`), a slab transpose to `[kz][y]`, complex rows along y
+//! (`rustfft`). A cache-blocked global transpose then makes x contiguous and
+//! complex rows along x finish the job. Slabs and column blocks are spread
+//! over the rayon pool; scratch buffers live per rayon task, never per row.
+//!
+//! Sign and scale: the forward transform is `F(k) = sum_x f(x) e^{-2 pi i k.x/N}`
+//! (unnormalised), the inverse is `f(x) = (1/N) sum_k F(k) e^{+2 pi i k.x/N}`
+//! (normalised by `1/(nx ny nz)`), so `inverse(forward(f)) == f`.
+
+use std::collections::HashMap;
+use std::fmt;
+use std::sync::{Arc, Mutex, OnceLock};
+
+use num_complex::Complex64;
+use rayon::prelude::*;
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::{Fft, FftPlanner};
+
+use crate::error::{Result, SpectralError};
+use crate::memory::ensure_fits;
+
+/// Columns of the `[x][column]` work array transposed together: 16 complex
+/// values are four cache lines per x, and a block of 16 rows of length nx stays
+/// in L1/L2 while its x-FFTs run.
+const COL_BLOCK: usize = 16;
+
+/// x-slabs gathered together in the inverse: 4 complex values are one cache
+/// line of each x-row of the spectrum.
+const SLAB_BLOCK: usize = 4;
+
+/// Plans kept by [`Fft3Plan::cached`]; older ones are dropped beyond this.
+const CACHE_CAPACITY: usize = 16;
+
+/// Buffers of each kind a plan keeps for reuse.
+const POOL_CAPACITY: usize = 4;
+
+const ZERO: Complex64 = Complex64::new(0.0, 0.0);
+
+/// The half spectrum of a real `[nx][ny][nz]` grid.
+///
+/// Layout: `data[(kz * ny + ky) * nx + kx]` with `kz` in `0..nz/2 + 1`,
+/// `ky` in `0..ny`, `kx` in `0..nx` (kx fastest). Bins with `kz > nz/2` are
+/// the conjugates of stored ones and are not kept. Elementwise operations
+/// between two spectra of the same shape need nothing more than this.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spectrum3 {
+    shape: [usize; 3],
+    data: Vec<Complex64>,
+}
+
+impl Spectrum3 {
+    /// Real-space shape `[nx, ny, nz]` of the grid this spectrum belongs to.
+    pub fn shape(&self) -> [usize; 3] {
+        self.shape
+    }
+
+    /// Number of stored `kz` planes, `nz/2 + 1`.
+    pub fn half_len_z(&self) -> usize {
+        self.shape[2] / 2 + 1
+    }
+
+    /// The stored bins in the layout documented on the type.
+    pub fn data(&self) -> &[Complex64] {
+        &self.data
+    }
+
+    /// Mutable access for elementwise operations (products, filters).
+    pub fn data_mut(&mut self) -> &mut [Complex64] {
+        &mut self.data
+    }
+
+    /// Position of bin `(kx, ky, kz)` in [`Spectrum3::data`], or `None` when
+    /// it is outside the stored half spectrum.
+    pub fn index_of(&self, kx: usize, ky: usize, kz: usize) -> Option<usize> {
+        let [nx, ny, _] = self.shape;
+        (kx < nx && ky < ny && kz < self.half_len_z()).then(|| (kz * ny + ky) * nx + kx)
+    }
+
+    /// Assembles a spectrum from its buffer (crate-internal: callers
+    /// guarantee the layout and length).
+    pub(crate) fn from_parts(shape: [usize; 3], data: Vec<Complex64>) -> Self {
+        Self { shape, data }
+    }
+
+    /// The owned buffer, for handing it back to a plan's pool.
+    pub(crate) fn data_vec_mut(&mut self) -> &mut Vec<Complex64> {
+        &mut self.data
+    }
+
+    /// Bin `(kx, ky, kz)`, or `None` when it is not stored.
+    pub fn get(&self, kx: usize, ky: usize, kz: usize) -> Option<Complex64> {
+        self.index_of(kx, ky, kz).map(|i| self.data[i])
+    }
+}
+
+/// FFT plans for one 3-D shape, built once and reused: planning is far more
+/// expensive than a transform of a small grid, and the pose search runs
+/// hundreds of transforms of one shape.
+pub struct Fft3Plan {
+    shape: [usize; 3],
+    r2c: Arc<dyn RealToComplex<f64>>,
+    c2r: Arc<dyn ComplexToReal<f64>>,
+    fy: Arc<dyn Fft<f64>>,
+    iy: Arc<dyn Fft<f64>>,
+    fx: Arc<dyn Fft<f64>>,
+    ix: Arc<dyn Fft<f64>>,
+    /// Buffers of `spectrum_len()` bins kept between calls: faulting in
+    /// fresh pages of a large allocation costs more than a transform pass.
+    pool: Mutex<Vec<Vec<Complex64>>>,
+    /// Real buffers of `len()` samples, for the same reason.
+    real_pool: Mutex<Vec<Vec<f64>>>,
+}
+
+impl fmt::Debug for Fft3Plan {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Fft3Plan")
+            .field("shape", &self.shape)
+            .finish()
+    }
+}
+
+/// Per-task buffers of the slab passes (z and y transforms).
+struct SlabScratch {
+    real_row: Vec<f64>,
+    half_row: Vec<Complex64>,
+    real_scratch: Vec<Complex64>,
+    complex_scratch: Vec<Complex64>,
+    slabs: Vec<Complex64>,
+}
+
+impl Fft3Plan {
+    /// Plans the transforms of a `[nx, ny, nz]` grid. Every extent must be at
+    /// least 1; the working memory of one transform must fit (else `TooLarge`).
+    pub fn new(shape: [usize; 3]) -> Result<Self> {
+        Self::check_shape(shape)?;
+        let [nx, ny, nz] = shape;
+        let mut real_planner = RealFftPlanner::<f64>::new();
+        let mut planner = FftPlanner::<f64>::new();
+        Ok(Self {
+            shape,
+            r2c: real_planner.plan_fft_forward(nz),
+            c2r: real_planner.plan_fft_inverse(nz),
+            fy: planner.plan_fft_forward(ny),
+            iy: planner.plan_fft_inverse(ny),
+            fx: planner.plan_fft_forward(nx),
+            ix: planner.plan_fft_inverse(nx),
+            pool: Mutex::new(Vec::new()),
+            real_pool: Mutex::new(Vec::new()),
+        })
+    }
+
+    /// A shared plan for `shape` from a small process-wide cache, so callers
+    /// that transform many grids of one shape plan only once.
+    pub fn cached(shape: [usize; 3]) -> Result<Arc<Self>> {
+        static CACHE: OnceLock<Mutex<HashMap<[usize; 3], Arc<Fft3Plan>>>> = OnceLock::new();
+        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+        // A poisoned lock only means another thread panicked mid-insert; the
+        // map itself is still valid.
+        let mut map = cache.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(plan) = map.get(&shape) {
+            return Ok(Arc::clone(plan));
+        }
+        let plan = Arc::new(Self::new(shape)?);
+        if map.len() >= CACHE_CAPACITY {
+            map.clear();
+        }
+        map.insert(shape, Arc::clone(&plan));
+        Ok(plan)
+    }
+
+    /// Real-space shape `[nx, ny, nz]` this plan transforms.
+    pub fn shape(&self) -> [usize; 3] {
+        self.shape
+    }
+
+    /// Number of real samples, `nx * ny * nz`.
+    pub fn len(&self) -> usize {
+        self.shape.iter().product()
+    }
+
+    /// Always false: a plan has at least one sample per axis.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Number of complex bins of the half spectrum, `nx * ny * (nz/2 + 1)`.
+    pub fn spectrum_len(&self) -> usize {
+        self.shape[0] * self.shape[1] * (self.shape[2] / 2 + 1)
+    }
+
+    /// Validates extents and the memory one transform needs (two half spectra).
+    fn check_shape(shape: [usize; 3]) -> Result<()> {
+        if let Some(axis) = shape.iter().position(|&n| n == 0) {
+            return Err(SpectralError::OutOfRange {
+                what: "FFT grid extent",
+                accepted: "at least 1 along every axis".into(),
+                got: format!("{shape:?} (axis {axis} is 0)"),
+            });
+        }
+        let bins = shape[0]
+            .checked_mul(shape[1])
+            .and_then(|v| v.checked_mul(shape[2] / 2 + 1));
+        let bytes = bins
+            .and_then(|b| b.checked_mul(2 * std::mem::size_of::<Complex64>()))
+            .map_or(u64::MAX, |b| b as u64);
+        ensure_fits("3-D FFT working memory", bytes)
+    }
+
+    /// A buffer of `spectrum_len()` bins from the pool; its contents are
+    /// arbitrary, callers overwrite every bin.
+    pub(crate) fn take_work(&self) -> Vec<Complex64> {
+        let pooled = self.pool.lock().unwrap_or_else(|e| e.into_inner()).pop();
+        pooled.unwrap_or_else(|| zeroed(self.spectrum_len(), ZERO))
+    }
+
+    /// Returns a buffer to the pool (a few are kept, the rest freed).
+    fn recycle(&self, work: Vec<Complex64>) {
+        if work.len() != self.spectrum_len() {
+            return;
+        }
+        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+        if pool.len() < POOL_CAPACITY {
+            pool.push(work);
+        }
+    }
+
+    /// A real buffer of `len()` samples from the pool (contents arbitrary).
+    fn take_real(&self) -> Vec<f64> {
+        let pooled = self
+            .real_pool
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .pop();
+        pooled.unwrap_or_else(|| zeroed(self.len(), 0.0))
+    }
+
+    /// Hands a real grid of this plan's shape (e.g. a spent correlation
+    /// surface) back for reuse as the output of a later [`Fft3Plan::inverse`].
+    pub fn recycle_real(&self, values: Vec<f64>) {
+        if values.len() != self.len() {
+            return;
+        }
+        let mut pool = self.real_pool.lock().unwrap_or_else(|e| e.into_inner());
+        if pool.len() < POOL_CAPACITY {
+            pool.push(values);
+        }
+    }
+
+    /// Minimum items per rayon task so that each thread gets a few tasks:
+    /// per-task scratch is then allocated a handful of times per call.
+    fn min_task_len(items: usize) -> usize {
+        (items / (4 * rayon::current_num_threads())).max(1)
+    }
+
+    fn slab_scratch(&self) -> SlabScratch {
+        let nz = self.shape[2];
+        let nzc = nz / 2 + 1;
+        let real_scratch = self.r2c.get_scratch_len().max(self.c2r.get_scratch_len());
+        let complex_scratch = self
+            .fy
+            .get_inplace_scratch_len()
+            .max(self.iy.get_inplace_scratch_len());
+        SlabScratch {
+            real_row: vec![0.0; nz],
+            half_row: vec![ZERO; nzc],
+            real_scratch: vec![ZERO; real_scratch],
+            complex_scratch: vec![ZERO; complex_scratch],
+            slabs: Vec::new(),
+        }
+    }
+
+    /// Forward transform of row-major `[nx][ny][nz]` real data (unnormalised).
+    /// Errors: wrong length (`ShapeMismatch`), NaN/inf (`NonFinite`),
+    /// insufficient memory (`TooLarge`).
+    pub fn forward(&self, input: &[f64]) -> Result<Spectrum3> {
+        let [nx, ny, nz] = self.shape;
+        if input.len() != self.len() {
+            return Err(SpectralError::ShapeMismatch {
+                what: "FFT input",
+                expected: format!("{} values ({nx}x{ny}x{nz})", self.len()),
+                got: format!("{} values", input.len()),
+            });
+        }
+        if let Some(index) = first_non_finite(input) {
+            return Err(SpectralError::NonFinite {
+                what: "FFT input",
+                index,
+            });
+        }
+        Self::check_shape(self.shape)?;
+        let nzc = nz / 2 + 1;
+        let ncols = nzc * ny;
+
+        // Pass 1, per x-slab: z (real-to-complex), transpose to [kz][y], y.
+        let mut work = self.take_work();
+        work.par_chunks_mut(ncols)
+            .zip(input.par_chunks(ny * nz))
+            .with_min_len(Self::min_task_len(nx))
+            .for_each_init(
+                || self.slab_scratch(),
+                |s, (out, slab)| {
+                    for (y, row) in slab.chunks_exact(nz).enumerate() {
+                        s.real_row.copy_from_slice(row);
+                        self.r2c
+                            .process_with_scratch(
+                                &mut s.real_row,
+                                &mut s.half_row,
+                                &mut s.real_scratch,
+                            )
+                            .expect("row lengths are set by the plan");
+                        for (kz, v) in s.half_row.iter().enumerate() {
+                            out[kz * ny + y] = *v;
+                        }
+                    }
+                    self.fy.process_with_scratch(out, &mut s.complex_scratch);
+                },
+            );
+
+        // Pass 2, per block of columns: transpose [x][col] -> [col][x], then x.
+        let mut data = self.take_work();
+        let work_ref = &work;
+        let blocks = ncols.div_ceil(COL_BLOCK);
+        data.par_chunks_mut(COL_BLOCK * nx)
+            .enumerate()
+            .with_min_len(Self::min_task_len(blocks))
+            .for_each_init(
+                || vec![ZERO; self.fx.get_inplace_scratch_len()],
+                |scratch, (block, chunk)| {
+                    let c0 = block * COL_BLOCK;
+                    let width = chunk.len() / nx;
+                    for x in 0..nx {
+                        let src = &work_ref[x * ncols + c0..x * ncols + c0 + width];
+                        for (j, v) in src.iter().enumerate() {
+                            chunk[j * nx + x] = *v;
+                        }
+                    }
+                    self.fx.process_with_scratch(chunk, scratch);
+                },
+            );
+        self.recycle(work);
+        Ok(Spectrum3 {
+            shape: self.shape,
+            data,
+        })
+    }
+
+    /// Inverse transform, normalised by `1/(nx ny nz)` so that
+    /// `inverse(&forward(f)?)? == f`. Returns row-major `[nx][ny][nz]` data.
+    /// The imaginary parts that a real signal's spectrum cannot have (on the
+    /// `kz = 0` and `kz = nz/2` planes) are ignored, i.e. the real part of the
+    /// full inverse is returned.
+    pub fn inverse(&self, spectrum: &Spectrum3) -> Result<Vec<f64>> {
+        self.check_spectrum(spectrum)?;
+        // Copy into a pooled buffer rather than a fresh clone (page faults).
+        let mut data = self.take_work();
+        data.par_iter_mut()
+            .zip(spectrum.data.par_iter())
+            .for_each(|(d, s)| *d = *s);
+        self.inverse_owned(Spectrum3::from_parts(self.shape, data))
+    }
+
+    /// As [`Fft3Plan::inverse`] but consumes the spectrum and uses its buffer
+    /// as working memory, saving one copy (the phase correlation's path).
+    pub fn inverse_owned(&self, spectrum: Spectrum3) -> Result<Vec<f64>> {
+        self.check_spectrum(&spectrum)?;
+        Self::check_shape(self.shape)?;
+        let [nx, ny, nz] = self.shape;
+        let nzc = nz / 2 + 1;
+        let ncols = nzc * ny;
+        let scale = 1.0 / self.len() as f64;
+        let mut data = spectrum.data;
+        debug_assert_eq!(data.len(), ncols * nx);
+
+        // Pass 1: x rows are contiguous; transform them in place.
+        let blocks = ncols.div_ceil(COL_BLOCK);
+        data.par_chunks_mut(COL_BLOCK * nx)
+            .with_min_len(Self::min_task_len(blocks))
+            .for_each_init(
+                || vec![ZERO; self.ix.get_inplace_scratch_len()],
+                |scratch, chunk| self.ix.process_with_scratch(chunk, scratch),
+            );
+
+        // Pass 2, per block of x-slabs: gather [col][x] -> [x][col], then y
+        // and z (complex-to-real) per slab.
+        let data_ref = &data;
+        let mut out = self.take_real();
+        out.par_chunks_mut(SLAB_BLOCK * ny * nz)
+            .enumerate()
+            .with_min_len(Self::min_task_len(nx.div_ceil(SLAB_BLOCK)))
+            .for_each_init(
+                || self.slab_scratch(),
+                |s, (block, chunk)| {
+                    let x0 = block * SLAB_BLOCK;
+                    let nslab = chunk.len() / (ny * nz);
+                    s.slabs.resize(nslab * ncols, ZERO);
+                    for c in 0..ncols {
+                        let src = &data_ref[c * nx + x0..c * nx + x0 + nslab];
+                        for (j, v) in src.iter().enumerate() {
+                            s.slabs[j * ncols + c] = *v;
+                        }
+                    }
+                    for (slab, out_slab) in s
+                        .slabs
+                        .chunks_exact_mut(ncols)
+                        .zip(chunk.chunks_exact_mut(ny * nz))
+                    {
+                        self.iy.process_with_scratch(slab, &mut s.complex_scratch);
+                        for (y, row) in out_slab.chunks_exact_mut(nz).enumerate() {
+                            for (kz, v) in s.half_row.iter_mut().enumerate() {
+                                *v = slab[kz * ny + y];
+                            }
+                            // A real row's DC (and Nyquist) bin is real; drop
+                            // the rounding residue that realfft would reject.
+                            s.half_row[0].im = 0.0;
+                            if nz % 2 == 0 {
+                                s.half_row[nzc - 1].im = 0.0;
+                            }
+                            self.c2r
+                                .process_with_scratch(&mut s.half_row, row, &mut s.real_scratch)
+                                .expect("row lengths are set by the plan");
+                            row.iter_mut().for_each(|v| *v *= scale);
+                        }
+                    }
+                },
+            );
+        self.recycle(data);
+        Ok(out)
+    }
+
+    /// Hands a spent spectrum's buffer to the plan for reuse as work memory.
+    pub fn recycle_spectrum(&self, spectrum: Spectrum3) {
+        if spectrum.shape == self.shape && spectrum.data.len() == self.spectrum_len() {
+            self.recycle(spectrum.data);
+        }
+    }
+
+    fn check_spectrum(&self, spectrum: &Spectrum3) -> Result<()> {
+        if spectrum.shape != self.shape || spectrum.data.len() != self.spectrum_len() {
+            return Err(SpectralError::ShapeMismatch {
+                what: "spectrum",
+                expected: format!("shape {:?}", self.shape),
+                got: format!("shape {:?}", spectrum.shape),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Index of the first NaN/inf value. Scans blocks in parallel with a
+/// vectorisable test per block; only a failing block is searched elementwise.
+pub(crate) fn first_non_finite(values: &[f64]) -> Option<usize> {
+    const BLOCK: usize = 1 << 12;
+    values
+        .par_chunks(BLOCK)
+        .position_first(|chunk| !chunk.iter().fold(true, |ok, v| ok & v.is_finite()))
+        .and_then(|b| {
+            let start = b * BLOCK;
+            values[start..]
+                .iter()
+                .position(|v| !v.is_finite())
+                .map(|i| start + i)
+        })
+}
+
+/// A new buffer filled in parallel, so that its page faults are shared among
+/// the threads.
+fn zeroed<T: Copy + Send + Sync>(len: usize, value: T) -> Vec<T> {
+    rayon::iter::repeat_n(value, len).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn pseudo_random(n: usize, seed: u64) -> Vec<f64> {
+        // Small LCG: enough variety for transform tests, no dev-dependency.
+        let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        (0..n)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect()
+    }
+
+    fn direct_dft(input: &[f64], [nx, ny, nz]: [usize; 3], k: [usize; 3]) -> Complex64 {
+        let mut sum = ZERO;
+        for x in 0..nx {
+            for y in 0..ny {
+                for z in 0..nz {
+                    let phase = -2.0
+                        * PI
+                        * ((k[0] * x) as f64 / nx as f64
+                            + (k[1] * y) as f64 / ny as f64
+                            + (k[2] * z) as f64 / nz as f64);
+                    sum += Complex64::from_polar(input[(x * ny + y) * nz + z], phase);
+                }
+            }
+        }
+        sum
+    }
+
+    #[test]
+    fn matches_direct_dft_and_round_trips() {
+        for shape in [
+            [4, 6, 5],
+            [3, 4, 8],
+            [1, 1, 1],
+            [5, 1, 2],
+            [2, 3, 1],
+            [9, 7, 3],
+        ] {
+            let plan = Fft3Plan::new(shape).unwrap();
+            let input = pseudo_random(plan.len(), 7);
+            let spectrum = plan.forward(&input).unwrap();
+            for kz in 0..shape[2] / 2 + 1 {
+                for ky in 0..shape[1] {
+                    for kx in 0..shape[0] {
+                        let want = direct_dft(&input, shape, [kx, ky, kz]);
+                        let got = spectrum.get(kx, ky, kz).unwrap();
+                        assert!((want - got).norm() < 1e-10, "{shape:?} {kx},{ky},{kz}");
+                    }
+                }
+            }
+            let back = plan.inverse(&spectrum).unwrap();
+            for (a, b) in input.iter().zip(&back) {
+                assert!((a - b).abs() < 1e-12, "{shape:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        assert!(matches!(
+            Fft3Plan::new([0, 4, 4]),
+            Err(SpectralError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            Fft3Plan::new([1 << 21, 1 << 21, 1 << 21]),
+            Err(SpectralError::TooLarge { .. })
+        ));
+        let plan = Fft3Plan::new([2, 2, 2]).unwrap();
+        assert!(matches!(
+            plan.forward(&[0.0; 7]),
+            Err(SpectralError::ShapeMismatch { .. })
+        ));
+        let mut bad = [0.0; 8];
+        bad[5] = f64::NAN;
+        assert_eq!(
+            plan.forward(&bad),
+            Err(SpectralError::NonFinite {
+                what: "FFT input",
+                index: 5
+            })
+        );
+        let other = Fft3Plan::new([2, 2, 4]).unwrap();
+        let spectrum = other.forward(&[0.0; 16]).unwrap();
+        assert!(matches!(
+            plan.inverse(&spectrum),
+            Err(SpectralError::ShapeMismatch { .. })
+        ));
+    }
+
+    #[test]
+    fn cached_plans_are_shared() {
+        let a = Fft3Plan::cached([4, 4, 4]).unwrap();
+        let b = Fft3Plan::cached([4, 4, 4]).unwrap();
+        assert!(Arc::ptr_eq(&a, &b));
+    }
+}

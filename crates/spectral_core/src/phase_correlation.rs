@@ -1,0 +1,318 @@
+//! The R^3 translation search: phase correlation of two voxel grids (the
+//! paper's cross_power_spectrum equation).
+//!
+//! With `F`, `G` the spectra of grids `f`, `g`, the normalised cross power
+//! spectrum `C = F conj(G) / |F conj(G)|` keeps only the phase difference, and
+//! its inverse FFT `delta` is (ideally) a unit impulse at the shift: if
+//! `f(x) = g(x - t)`, `delta` peaks at `+t` with height 1. The peak is refined
+//! below the voxel per axis with the estimator of Foroosh, Zerubia & Berthod
+//! (2002), exact for the Dirichlet/sinc peak of a pure shift.
+
+use std::sync::Arc;
+
+use num_complex::Complex64;
+use rayon::prelude::*;
+
+use crate::error::{Result, SpectralError};
+use crate::fft3::{Fft3Plan, Spectrum3};
+use crate::memory::ensure_fits;
+use crate::voxel::{VoxelGrid, VoxelGridSpec};
+
+/// Bins of `F conj(G)` smaller than this fraction of the largest one carry no
+/// reliable phase (zeros of either spectrum up to rounding); they are set to 0.
+const RELATIVE_MAGNITUDE_FLOOR: f64 = 1e-10;
+
+/// Cells per rayon task in the peak search.
+const PEAK_CHUNK: usize = 1 << 14;
+
+/// A grid's spectrum computed once, with the spec it belongs to: the scene's
+/// spectrum is correlated against hundreds of rotated model grids, so its FFT
+/// must not be redone per model.
+#[derive(Clone, Debug)]
+pub struct VoxelSpectrum {
+    spec: VoxelGridSpec,
+    spectrum: Spectrum3,
+    plan: Arc<Fft3Plan>,
+}
+
+impl Drop for VoxelSpectrum {
+    /// Returns the spectrum's buffer to the plan: the next grid of this shape
+    /// is transformed into it instead of into freshly faulted memory.
+    fn drop(&mut self) {
+        let data = std::mem::take(self.spectrum.data_vec_mut());
+        self.plan
+            .recycle_spectrum(Spectrum3::from_parts(self.spectrum.shape(), data));
+    }
+}
+
+impl VoxelSpectrum {
+    /// Transforms a voxel grid (its values must match its spec and be finite).
+    pub fn new(grid: &VoxelGrid) -> Result<Self> {
+        Self::from_values(grid.spec, &grid.values)
+    }
+
+    /// Transforms row-major `[x][y][z]` values laid out on `spec`.
+    /// Errors: invalid spec, wrong length (`ShapeMismatch`), NaN/inf
+    /// (`NonFinite`), insufficient memory (`TooLarge`).
+    pub fn from_values(spec: VoxelGridSpec, values: &[f64]) -> Result<Self> {
+        spec.validate()?;
+        if values.len() != spec.len() {
+            return Err(SpectralError::ShapeMismatch {
+                what: "voxel values",
+                expected: format!("{} values for shape {:?}", spec.len(), spec.shape),
+                got: format!("{} values", values.len()),
+            });
+        }
+        let plan = Fft3Plan::cached(spec.shape)?;
+        let spectrum = plan.forward(values)?;
+        Ok(Self {
+            spec,
+            spectrum,
+            plan,
+        })
+    }
+
+    /// The spec of the transformed grid.
+    pub fn spec(&self) -> &VoxelGridSpec {
+        &self.spec
+    }
+
+    /// The half spectrum (layout documented on [`Spectrum3`]).
+    pub fn spectrum(&self) -> &Spectrum3 {
+        &self.spectrum
+    }
+}
+
+/// The best translation found by a phase correlation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TranslationPeak {
+    /// Shift in voxels that maps the model (second) grid onto the scene
+    /// (first) grid: `f(x) = g(x - t)` gives `+t`. Cyclic indices `s >= n/2`
+    /// are read as `s - n`; sub-voxel refined.
+    pub shift_voxels: [f64; 3],
+    /// `shift_voxels * resolution`, in metres. When the two grids have
+    /// different origins, add `scene.origin - model.origin` for the world
+    /// translation.
+    pub translation: [f64; 3],
+    /// Height of the correlation peak: 1.0 for a pure integer shift, lower
+    /// for partial overlap or noise; 0.0 when either grid is empty.
+    pub delta_max: f64,
+    /// Cyclic grid index of the peak cell.
+    pub index: [usize; 3],
+}
+
+/// Phase correlation of a precomputed scene spectrum with a model spectrum.
+/// Both must share shape and resolution (origins may differ), else
+/// `ShapeMismatch`.
+pub fn phase_correlate(scene: &VoxelSpectrum, model: &VoxelSpectrum) -> Result<TranslationPeak> {
+    let (delta, peak) = phase_correlate_surface(scene, model)?;
+    scene.plan.recycle_real(delta);
+    Ok(peak)
+}
+
+/// As [`phase_correlate`], also returning the correlation surface `delta`
+/// (row-major `[x][y][z]`, cyclic shifts).
+pub fn phase_correlate_surface(
+    scene: &VoxelSpectrum,
+    model: &VoxelSpectrum,
+) -> Result<(Vec<f64>, TranslationPeak)> {
+    check_compatible(&scene.spec, &model.spec)?;
+    let delta = correlation_surface(&scene.plan, &scene.spectrum, &model.spectrum)?;
+    let peak = translation_peak(&delta, scene.spec.shape, scene.spec.resolution)?;
+    Ok((delta, peak))
+}
+
+/// Phase correlation of two voxel grids (both transformed here; prefer
+/// [`VoxelSpectrum`] + [`phase_correlate`] when one grid is reused).
+pub fn phase_correlation(f: &VoxelGrid, g: &VoxelGrid) -> Result<TranslationPeak> {
+    check_compatible(&f.spec, &g.spec)?;
+    phase_correlate(&VoxelSpectrum::new(f)?, &VoxelSpectrum::new(g)?)
+}
+
+/// Phase correlation of raw row-major `[x][y][z]` arrays of `shape` (the
+/// Python binding's entry point). Resolution is 1, so `translation` equals
+/// `shift_voxels`. Returns the surface `delta` and its peak.
+pub fn phase_correlation_grids(
+    f: &[f64],
+    g: &[f64],
+    shape: [usize; 3],
+) -> Result<(Vec<f64>, TranslationPeak)> {
+    let spec = VoxelGridSpec::new([0.0; 3], 1.0, shape)?;
+    if g.len() != f.len() {
+        return Err(SpectralError::ShapeMismatch {
+            what: "second grid",
+            expected: format!("{} values like the first grid", f.len()),
+            got: format!("{} values", g.len()),
+        });
+    }
+    let scene = VoxelSpectrum::from_values(spec, f)?;
+    let model = VoxelSpectrum::from_values(spec, g)?;
+    phase_correlate_surface(&scene, &model)
+}
+
+fn check_compatible(a: &VoxelGridSpec, b: &VoxelGridSpec) -> Result<()> {
+    let tolerance = 1e-12 * a.resolution.abs().max(b.resolution.abs());
+    if a.shape != b.shape || (a.resolution - b.resolution).abs() > tolerance {
+        return Err(SpectralError::ShapeMismatch {
+            what: "model grid",
+            expected: format!("shape {:?} at resolution {}", a.shape, a.resolution),
+            got: format!("shape {:?} at resolution {}", b.shape, b.resolution),
+        });
+    }
+    Ok(())
+}
+
+/// `delta = IFFT(F conj(G) / |F conj(G)|)`, normalised so identical inputs
+/// give a peak of 1.
+fn correlation_surface(plan: &Fft3Plan, f: &Spectrum3, g: &Spectrum3) -> Result<Vec<f64>> {
+    let bytes = (plan.spectrum_len() * std::mem::size_of::<Complex64>()
+        + plan.len() * std::mem::size_of::<f64>()) as u64;
+    ensure_fits("phase correlation", bytes)?;
+    let mut cross = plan.take_work();
+    let max_sq = cross
+        .par_iter_mut()
+        .zip(f.data().par_iter().zip(g.data().par_iter()))
+        .map(|(c, (a, b))| {
+            *c = a * b.conj();
+            c.norm_sqr()
+        })
+        .reduce(|| 0.0, f64::max);
+    let floor_sq = max_sq * RELATIVE_MAGNITUDE_FLOOR * RELATIVE_MAGNITUDE_FLOOR;
+    cross.par_iter_mut().for_each(|c| {
+        let m = c.norm_sqr();
+        *c = if m > floor_sq && m > 0.0 {
+            *c / m.sqrt()
+        } else {
+            Complex64::new(0.0, 0.0)
+        };
+    });
+    plan.inverse_owned(Spectrum3::from_parts(f.shape(), cross))
+}
+
+/// Peak of a correlation surface `delta` (row-major `[x][y][z]` of `shape`,
+/// cyclic shifts), refined below the voxel, with translations scaled by
+/// `resolution`. Errors: wrong length, NaN/inf in `delta`, bad resolution.
+pub fn translation_peak(
+    delta: &[f64],
+    shape: [usize; 3],
+    resolution: f64,
+) -> Result<TranslationPeak> {
+    let spec = VoxelGridSpec::new([0.0; 3], resolution, shape)?;
+    if delta.len() != spec.len() {
+        return Err(SpectralError::ShapeMismatch {
+            what: "correlation surface",
+            expected: format!("{} values for shape {shape:?}", spec.len()),
+            got: format!("{} values", delta.len()),
+        });
+    }
+    if let Some(index) = crate::fft3::first_non_finite(delta) {
+        return Err(SpectralError::NonFinite {
+            what: "correlation surface",
+            index,
+        });
+    }
+    // Largest value, first index on ties (so the result is deterministic).
+    let (best, delta_max) = delta
+        .par_chunks(PEAK_CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let mut best = (c * PEAK_CHUNK, chunk[0]);
+            for (i, &v) in chunk.iter().enumerate() {
+                if v > best.1 {
+                    best = (c * PEAK_CHUNK + i, v);
+                }
+            }
+            best
+        })
+        .reduce(
+            || (usize::MAX, f64::NEG_INFINITY),
+            |a, b| {
+                if b.1 > a.1 || (b.1 == a.1 && b.0 < a.0) {
+                    b
+                } else {
+                    a
+                }
+            },
+        );
+    let [_, ny, nz] = shape;
+    let index = [best / (ny * nz), (best / nz) % ny, best % nz];
+    let mut shift_voxels = [0.0; 3];
+    let mut translation = [0.0; 3];
+    for axis in 0..3 {
+        let n = shape[axis];
+        let s = index[axis];
+        let whole = if 2 * s >= n {
+            s as f64 - n as f64
+        } else {
+            s as f64
+        };
+        let at = |offset: usize| {
+            let mut cell = index;
+            cell[axis] = (s + offset) % n;
+            delta[spec.linear_index(cell)]
+        };
+        shift_voxels[axis] = whole + subvoxel_offset(delta_max, at(1), at(n - 1), n);
+        translation[axis] = shift_voxels[axis] * resolution;
+    }
+    Ok(TranslationPeak {
+        shift_voxels,
+        translation,
+        delta_max,
+        index,
+    })
+}
+
+/// Foroosh et al. (2002): with the larger neighbour `side` of the peak,
+/// `d = side / (side + peak)`, signed toward that neighbour; 0 when the
+/// neighbour is not positive or the axis is too short to have two neighbours.
+fn subvoxel_offset(peak: f64, next: f64, prev: f64, n: usize) -> f64 {
+    if n < 3 {
+        return 0.0;
+    }
+    let (side, sign) = if next >= prev {
+        (next, 1.0)
+    } else {
+        (prev, -1.0)
+    };
+    if side <= 0.0 || side + peak <= 0.0 {
+        return 0.0;
+    }
+    sign * side / (side + peak)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subvoxel_offset_is_exact_for_sinc() {
+        let sinc = |x: f64| {
+            if x == 0.0 {
+                1.0
+            } else {
+                (std::f64::consts::PI * x).sin() / (std::f64::consts::PI * x)
+            }
+        };
+        for d in [0.1, 0.3, 0.45] {
+            let got = subvoxel_offset(sinc(d), sinc(1.0 - d), sinc(-1.0 - d), 16);
+            assert!((got - d).abs() < 1e-12);
+            let got = subvoxel_offset(sinc(d), sinc(-1.0 - d), sinc(1.0 - d), 16);
+            assert!((got + d).abs() < 1e-12);
+        }
+        assert_eq!(subvoxel_offset(1.0, -0.1, -0.2, 16), 0.0);
+        assert_eq!(subvoxel_offset(1.0, 0.5, 0.5, 2), 0.0);
+    }
+
+    #[test]
+    fn peak_wraps_negative_shifts() {
+        let shape = [4, 5, 6];
+        let mut delta = vec![0.0; 120];
+        delta[(3 * 5 + 2) * 6 + 3] = 1.0;
+        let peak = translation_peak(&delta, shape, 0.5).unwrap();
+        assert_eq!(peak.index, [3, 2, 3]);
+        assert_eq!(peak.shift_voxels, [-1.0, 2.0, -3.0]);
+        assert_eq!(peak.translation, [-0.5, 1.0, -1.5]);
+        assert_eq!(peak.delta_max, 1.0);
+        assert!(translation_peak(&delta[1..], shape, 1.0).is_err());
+    }
+}
