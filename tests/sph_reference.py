@@ -21,8 +21,9 @@ def random_real_coefficients(bandwidth: int, rng: np.random.Generator) -> NDArra
     return c
 
 
-def evaluate(coefficients: NDArray[np.complex128], theta: NDArray[np.float64],
-             phi: NDArray[np.float64]) -> NDArray[np.float64]:
+def evaluate(
+    coefficients: NDArray[np.complex128], theta: NDArray[np.float64], phi: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """``sum_lm c_l^m Y_l^m(theta, phi)`` of a real function, at arrays of angles."""
     bandwidth = int(round(np.sqrt(coefficients.size)))
     x, s = np.cos(theta), np.sin(theta)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 import spectele as st
 from spectele import spectral
 
@@ -41,8 +40,9 @@ def test_egi_of_a_cube_has_six_peaks() -> None:
     found: list[np.ndarray] = []
     for cell in top:
         j, k = divmod(int(cell), 2 * bandwidth)
-        d = np.array([np.sin(theta[j]) * np.cos(phi[k]), np.sin(theta[j]) * np.sin(phi[k]),
-                      np.cos(theta[j])])
+        d = np.array(
+            [np.sin(theta[j]) * np.cos(phi[k]), np.sin(theta[j]) * np.sin(phi[k]), np.cos(theta[j])]
+        )
         if all(np.dot(d, f) < 0.9 for f in found):
             found.append(d)
         if len(found) == 6:

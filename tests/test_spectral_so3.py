@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sph_reference import angles, directions, evaluate, random_real_coefficients
-
 import spectele as st
 from spectele import spectral
+from sph_reference import angles, directions, evaluate, random_real_coefficients
 
 
 def grid_points(bandwidth: int) -> np.ndarray:
@@ -103,9 +102,14 @@ def test_wigner_d_is_orthogonal_and_matches_closed_forms() -> None:
     c, s = np.cos(b), np.sin(b)
     d1, d2 = spectral.wigner_d(1, b), spectral.wigner_d(2, b)
     np.testing.assert_allclose(
-        d1, [[(1 + c) / 2, s / np.sqrt(2), (1 - c) / 2],
-             [-s / np.sqrt(2), c, s / np.sqrt(2)],
-             [(1 - c) / 2, -s / np.sqrt(2), (1 + c) / 2]], atol=1e-15)
+        d1,
+        [
+            [(1 + c) / 2, s / np.sqrt(2), (1 - c) / 2],
+            [-s / np.sqrt(2), c, s / np.sqrt(2)],
+            [(1 - c) / 2, -s / np.sqrt(2), (1 + c) / 2],
+        ],
+        atol=1e-15,
+    )
     assert d2[2, 2] == pytest.approx((3 * c * c - 1) / 2)
     assert d2[4, 3] == pytest.approx(-s * (1 + c) / 2)
     assert d2[3, 2] == pytest.approx(-np.sqrt(1.5) * s * c)
@@ -120,8 +124,9 @@ def test_euler_angles_round_trip() -> None:
         back = spectral.euler_zyz_to_matrix(*spectral.matrix_to_euler_zyz(r))
         np.testing.assert_allclose(back, r, atol=1e-12)
     rz = spectral.euler_zyz_to_matrix(0.5, 0.0, 0.0)
-    np.testing.assert_allclose(rz, [[np.cos(0.5), -np.sin(0.5), 0], [np.sin(0.5), np.cos(0.5), 0],
-                                    [0, 0, 1]], atol=1e-15)
+    np.testing.assert_allclose(
+        rz, [[np.cos(0.5), -np.sin(0.5), 0], [np.sin(0.5), np.cos(0.5), 0], [0, 0, 1]], atol=1e-15
+    )
     assert spectral.euler_zyz_to_matrix([0.1, 0.2], 0.3, 0.4).shape == (2, 3, 3)
 
 
@@ -149,3 +154,15 @@ def test_bad_input_raises_clear_errors() -> None:
         spectral.rotation_peaks(np.zeros((8, 8, 4)))
     with pytest.raises(st.errors.OutOfRangeError):
         spectral.rotation_peaks(np.zeros((8, 8, 8)), min_separation=-1.0)
+
+
+def test_wigner_d_grid_matches_single_matrices() -> None:
+    bandwidth = 8
+    _, beta, _ = spectral.so3_grid(bandwidth)
+    for l in (0, 3, 7):  # noqa: E741
+        table = spectral.wigner_d_grid(l, bandwidth)
+        assert table.shape == (16, 2 * l + 1, 2 * l + 1)
+        for j in (0, 5, 15):
+            np.testing.assert_allclose(table[j], spectral.wigner_d(l, beta[j]), atol=1e-14)
+    with pytest.raises(st.errors.OutOfRangeError):
+        spectral.wigner_d_grid(8, bandwidth)

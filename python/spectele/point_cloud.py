@@ -35,7 +35,8 @@ class PointCloud:
         short = np.flatnonzero(length < MIN_NORMAL_LENGTH)
         if short.size:
             raise NormalError(
-                f"normal {int(short[0])} has length {length[short[0]]:.3e}; normals must be non-zero"
+                f"normal {int(short[0])} has length {length[short[0]]:.3e}; "
+                "normals must be non-zero"
             )
         self._points = p
         self._normals = n / length[:, None]

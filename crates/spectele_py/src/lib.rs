@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 
 mod errors;
 mod spectral;
+mod translation;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -13,8 +14,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(spectral::sh_synthesis, m)?)?;
     m.add_function(wrap_pyfunction!(spectral::so3_correlation, m)?)?;
     m.add_function(wrap_pyfunction!(spectral::wigner_d, m)?)?;
+    m.add_function(wrap_pyfunction!(spectral::wigner_d_grid, m)?)?;
     m.add_function(wrap_pyfunction!(spectral::egi, m)?)?;
     m.add_function(wrap_pyfunction!(spectral::begi, m)?)?;
     m.add_function(wrap_pyfunction!(spectral::rotation_peaks, m)?)?;
+    m.add_function(wrap_pyfunction!(translation::voxel_grid_covering, m)?)?;
+    m.add_function(wrap_pyfunction!(translation::voxelize, m)?)?;
+    m.add_function(wrap_pyfunction!(translation::phase_correlation, m)?)?;
+    m.add_class::<translation::PhaseCorrelator>()?;
     Ok(())
 }

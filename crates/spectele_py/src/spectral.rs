@@ -137,3 +137,29 @@ pub fn rotation_peaks<'py>(
         indices.into_pyarray(py).reshape([k, 3])?,
     ))
 }
+
+#[pyfunction]
+pub fn wigner_d_grid<'py>(py: Python<'py>, l: usize, bandwidth: usize) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    let values = run_released(py, || {
+        let table = wigner::table(bandwidth)?;
+        if l >= bandwidth {
+            return Err(SpectralError::OutOfRange {
+                what: "degree l",
+                accepted: format!("below the bandwidth ({bandwidth})"),
+                got: l.to_string(),
+            });
+        }
+        let li = l as i64;
+        let n = 2 * bandwidth;
+        let mut values = Vec::with_capacity(n * (2 * l + 1) * (2 * l + 1));
+        for j in 0..n {
+            for m in -li..=li {
+                for mp in -li..=li {
+                    values.push(table.value(l, m, mp, j));
+                }
+            }
+        }
+        Ok(values)
+    })?;
+    values.into_pyarray(py).reshape([2 * bandwidth, 2 * l + 1, 2 * l + 1])
+}

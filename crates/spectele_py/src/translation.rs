@@ -1,0 +1,107 @@
+//! Bindings of the R^3 translation search: voxel grids and phase correlation.
+
+use numpy::{IntoPyArray, PyArray3, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use spectral_core::phase_correlation::{phase_correlate, TranslationPeak, VoxelSpectrum};
+use spectral_core::voxel::{voxelize as core_voxelize, VoxelGridSpec};
+
+use crate::errors::run_released;
+use crate::spectral::triples;
+
+/// (shift_voxels, translation, delta_max, index) of a peak.
+type PeakTuple = ([f64; 3], [f64; 3], f64, [usize; 3]);
+
+fn peak_tuple(peak: TranslationPeak) -> PeakTuple {
+    (peak.shift_voxels, peak.translation, peak.delta_max, peak.index)
+}
+
+fn grid_shape(array: &PyReadonlyArray3<'_, f64>) -> [usize; 3] {
+    let s = array.shape();
+    [s[0], s[1], s[2]]
+}
+
+/// The FFT-friendly grid (origin, shape) at `resolution` that holds `points`
+/// with `padding_voxels` empty cells on every side.
+#[pyfunction]
+pub fn voxel_grid_covering(
+    py: Python<'_>,
+    points: PyReadonlyArray2<'_, f64>,
+    resolution: f64,
+    padding_voxels: usize,
+) -> PyResult<([f64; 3], [usize; 3])> {
+    let points = triples(py, &points, "points")?;
+    let spec = run_released(py, || VoxelGridSpec::covering_fft(&points, resolution, padding_voxels))?;
+    Ok((spec.origin, spec.shape))
+}
+
+/// Occupancy grid of `points` (eq. voxel_value) and the number of points outside it.
+#[pyfunction]
+pub fn voxelize<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    origin: [f64; 3],
+    resolution: f64,
+    shape: [usize; 3],
+) -> PyResult<(Bound<'py, PyArray3<f64>>, usize)> {
+    let points = triples(py, &points, "points")?;
+    let grid = run_released(py, || {
+        let spec = VoxelGridSpec::new(origin, resolution, shape)?;
+        core_voxelize(&points, &spec)
+    })?;
+    Ok((grid.values.into_pyarray(py).reshape(shape)?, grid.dropped))
+}
+
+/// Phase correlation of two grids of the same shape.
+#[pyfunction]
+pub fn phase_correlation(
+    py: Python<'_>,
+    f: PyReadonlyArray3<'_, f64>,
+    g: PyReadonlyArray3<'_, f64>,
+    resolution: f64,
+) -> PyResult<PeakTuple> {
+    let (shape_f, shape_g) = (grid_shape(&f), grid_shape(&g));
+    let (f, g) = (f.as_slice()?, g.as_slice()?);
+    let peak = run_released(py, || {
+        let spec_f = VoxelGridSpec::new([0.0; 3], resolution, shape_f)?;
+        let spec_g = VoxelGridSpec::new([0.0; 3], resolution, shape_g)?;
+        phase_correlate(&VoxelSpectrum::from_values(spec_f, f)?, &VoxelSpectrum::from_values(spec_g, g)?)
+    })?;
+    Ok(peak_tuple(peak))
+}
+
+/// A scene grid transformed once, correlated against many model grids.
+#[pyclass(module = "spectele._core", frozen)]
+pub struct PhaseCorrelator {
+    scene: VoxelSpectrum,
+}
+
+#[pymethods]
+impl PhaseCorrelator {
+    #[new]
+    fn new(py: Python<'_>, scene: PyReadonlyArray3<'_, f64>, resolution: f64) -> PyResult<Self> {
+        let shape = grid_shape(&scene);
+        let values = scene.as_slice()?;
+        let scene = run_released(py, || {
+            VoxelSpectrum::from_values(VoxelGridSpec::new([0.0; 3], resolution, shape)?, values)
+        })?;
+        Ok(Self { scene })
+    }
+
+    /// The peak of the scene against `model` (same shape).
+    fn correlate(&self, py: Python<'_>, model: PyReadonlyArray3<'_, f64>) -> PyResult<PeakTuple> {
+        let shape = grid_shape(&model);
+        let values = model.as_slice()?;
+        let spec = *self.scene.spec();
+        let peak = run_released(py, || {
+            let model = VoxelSpectrum::from_values(VoxelGridSpec::new(spec.origin, spec.resolution, shape)?, values)?;
+            phase_correlate(&self.scene, &model)
+        })?;
+        Ok(peak_tuple(peak))
+    }
+
+    /// Shape of the scene grid.
+    #[getter]
+    fn shape(&self) -> [usize; 3] {
+        self.scene.spec().shape
+    }
+}
