@@ -52,7 +52,7 @@ def test_correlation_with_rotated_copy_peaks_at_the_rotation(index: tuple[int, i
     r0 = spectral.euler_zyz_to_matrix(alpha[index[0]], beta[index[1]], gamma[index[2]])
     f_lm = spectral.sh_coefficients(rotated_samples(g_lm, bandwidth, r0))
     c = spectral.so3_correlation(f_lm, g_lm)
-    assert np.unravel_index(np.argmax(c), c.shape) == index
+    assert tuple(int(i) for i in np.unravel_index(np.argmax(c), c.shape)) == index
     peaks = spectral.rotation_peaks(c, max_peaks=1, refine=False)
     assert np.allclose(peaks.rotations[0], r0, atol=1e-12)
 

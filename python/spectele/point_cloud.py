@@ -38,8 +38,8 @@ class PointCloud:
                 f"normal {int(short[0])} has length {length[short[0]]:.3e}; "
                 "normals must be non-zero"
             )
-        self._points = p
-        self._normals = n / length[:, None]
+        self._points: FloatArray = p
+        self._normals: FloatArray = n / length[:, None]
         self._points.flags.writeable = False
         self._normals.flags.writeable = False
 

@@ -54,7 +54,11 @@ where
                 .map(|s| s.to_string())
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".into());
-            Err(raise(py, "SpecteleError", format!("internal error in spectele's core: {detail}")))
+            Err(raise(
+                py,
+                "SpecteleError",
+                format!("internal error in spectele's core: {detail}"),
+            ))
         }
     }
 }

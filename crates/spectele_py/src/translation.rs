@@ -1,6 +1,9 @@
 //! Bindings of the R^3 translation search: voxel grids and phase correlation.
 
-use numpy::{IntoPyArray, PyArray3, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray3, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3,
+    PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 use spectral_core::phase_correlation::{phase_correlate, TranslationPeak, VoxelSpectrum};
 use spectral_core::voxel::{voxelize as core_voxelize, VoxelGridSpec};
@@ -12,7 +15,12 @@ use crate::spectral::triples;
 type PeakTuple = ([f64; 3], [f64; 3], f64, [usize; 3]);
 
 fn peak_tuple(peak: TranslationPeak) -> PeakTuple {
-    (peak.shift_voxels, peak.translation, peak.delta_max, peak.index)
+    (
+        peak.shift_voxels,
+        peak.translation,
+        peak.delta_max,
+        peak.index,
+    )
 }
 
 fn grid_shape(array: &PyReadonlyArray3<'_, f64>) -> [usize; 3] {
@@ -30,7 +38,9 @@ pub fn voxel_grid_covering(
     padding_voxels: usize,
 ) -> PyResult<([f64; 3], [usize; 3])> {
     let points = triples(py, &points, "points")?;
-    let spec = run_released(py, || VoxelGridSpec::covering_fft(&points, resolution, padding_voxels))?;
+    let spec = run_released(py, || {
+        VoxelGridSpec::covering_fft(&points, resolution, padding_voxels)
+    })?;
     Ok((spec.origin, spec.shape))
 }
 
@@ -64,7 +74,10 @@ pub fn phase_correlation(
     let peak = run_released(py, || {
         let spec_f = VoxelGridSpec::new([0.0; 3], resolution, shape_f)?;
         let spec_g = VoxelGridSpec::new([0.0; 3], resolution, shape_g)?;
-        phase_correlate(&VoxelSpectrum::from_values(spec_f, f)?, &VoxelSpectrum::from_values(spec_g, g)?)
+        phase_correlate(
+            &VoxelSpectrum::from_values(spec_f, f)?,
+            &VoxelSpectrum::from_values(spec_g, g)?,
+        )
     })?;
     Ok(peak_tuple(peak))
 }
@@ -93,7 +106,10 @@ impl PhaseCorrelator {
         let values = model.as_slice()?;
         let spec = *self.scene.spec();
         let peak = run_released(py, || {
-            let model = VoxelSpectrum::from_values(VoxelGridSpec::new(spec.origin, spec.resolution, shape)?, values)?;
+            let model = VoxelSpectrum::from_values(
+                VoxelGridSpec::new(spec.origin, spec.resolution, shape)?,
+                values,
+            )?;
             phase_correlate(&self.scene, &model)
         })?;
         Ok(peak_tuple(peak))

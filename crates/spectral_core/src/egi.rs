@@ -171,7 +171,7 @@ mod tests {
         ];
         let normals: Vec<[f64; 3]> = faces
             .iter()
-            .flat_map(|f| std::iter::repeat(*f).take(100))
+            .flat_map(|f| std::iter::repeat_n(*f, 100))
             .collect();
         let grid = egi(&normals, bandwidth).unwrap();
         let occupied: Vec<usize> = (0..n * n).filter(|&c| grid[c] > 0.0).collect();

@@ -15,7 +15,7 @@ use realfft::RealFftPlanner;
 
 use crate::error::{Result, SpectralError};
 use crate::s2_grid::{quadrature_weights, validate_bandwidth};
-use crate::wigner;
+use crate::wigner::{self, pair_index};
 
 /// Flat index of `f_l^m`.
 pub fn coefficient_index(l: usize, m: i64) -> usize {
@@ -106,16 +106,26 @@ pub fn forward(grid: &[f64], bandwidth: usize) -> Result<Vec<Complex64>> {
         }
     }
     let mut coefficients = vec![Complex64::new(0.0, 0.0); bandwidth * bandwidth];
+    let chunk_len = table.chunk_len();
+    let mut sums = vec![Complex64::new(0.0, 0.0); bandwidth];
     for m in 0..bandwidth {
+        // f_l^m = N_l sum_j d^l_{m0}(theta_j) F_j(m), walking the table's beta chunks.
         let row_spectrum = &weighted[m * n..(m + 1) * n];
+        let sums = &mut sums[..bandwidth - m];
+        sums.fill(Complex64::new(0.0, 0.0));
+        for (chunk, values) in row_spectrum.chunks_exact(chunk_len).enumerate() {
+            let block = table.chunk_block(chunk, pair_index(m, 0));
+            for (sum, d_row) in sums.iter_mut().zip(block.chunks_exact(chunk_len)) {
+                *sum += values
+                    .iter()
+                    .zip(d_row)
+                    .map(|(v, &d)| v * d)
+                    .sum::<Complex64>();
+            }
+        }
         let sign = if m % 2 == 0 { 1.0 } else { -1.0 };
-        for l in m..bandwidth {
-            let d_row = table.degree_row(m, 0, l);
-            let sum: Complex64 = row_spectrum
-                .iter()
-                .zip(&d_row)
-                .map(|(value, &d)| value * d)
-                .sum();
+        for (offset, sum) in sums.iter().enumerate() {
+            let l = m + offset;
             let coefficient = sum * harmonic_norm(l);
             coefficients[coefficient_index(l, m as i64)] = coefficient;
             coefficients[coefficient_index(l, -(m as i64))] = coefficient.conj() * sign;
@@ -133,10 +143,6 @@ pub fn inverse(coefficients: &[Complex64]) -> Result<Vec<f64>> {
     let fft = RealFftPlanner::<f64>::new().plan_fft_inverse(n);
     let mut spectrum = fft.make_input_vec();
     let mut row = fft.make_output_vec();
-    // d^l_{m0}(theta_j) for every m <= l < B, indexed [m][l - m][j].
-    let rows: Vec<Vec<Vec<f64>>> = (0..bandwidth)
-        .map(|m| (m..bandwidth).map(|l| table.degree_row(m, 0, l)).collect())
-        .collect();
     let mut grid = vec![0.0; n * n];
     for j in 0..n {
         spectrum.fill(Complex64::new(0.0, 0.0));
@@ -144,7 +150,7 @@ pub fn inverse(coefficients: &[Complex64]) -> Result<Vec<f64>> {
             *bin = (m..bandwidth)
                 .map(|l| {
                     coefficients[coefficient_index(l, m as i64)]
-                        * (harmonic_norm(l) * rows[m][l - m][j])
+                        * (harmonic_norm(l) * table.value(l, m as i64, 0, j))
                 })
                 .sum();
         }

@@ -240,18 +240,6 @@ impl WignerTable {
         &self.values[(base + rows.start) * self.chunk_len..(base + rows.end) * self.chunk_len]
     }
 
-    /// `d^l_{m m'}(beta_j)` for all `2B` betas, `B > m >= m' >= 0`, `m <= l < B`.
-    pub fn degree_row(&self, m: usize, mp: usize, l: usize) -> Vec<f64> {
-        debug_assert!(mp <= m && m <= l && l < self.bandwidth);
-        let pair = pair_index(m, mp);
-        (0..self.chunk_count())
-            .flat_map(|chunk| {
-                let block = self.chunk_block(chunk, pair);
-                block[(l - m) * self.chunk_len..(l - m + 1) * self.chunk_len].to_vec()
-            })
-            .collect()
-    }
-
     /// `d^l_{m m'}(beta_j)` for any orders `|m|, |m'| <= l < B`, read from the
     /// stored pairs through the symmetries of d.
     pub fn value(&self, l: usize, m: i64, mp: i64, j: usize) -> f64 {
@@ -407,7 +395,13 @@ mod tests {
         let weights = crate::s2_grid::quadrature_weights(bandwidth);
         let n_beta = 2 * bandwidth;
         for (m, mp) in [(0, 0), (3, 1), (7, 7), (5, 0)] {
-            let rows: Vec<Vec<f64>> = (m..bandwidth).map(|l| table.degree_row(m, mp, l)).collect();
+            let rows: Vec<Vec<f64>> = (m..bandwidth)
+                .map(|l| {
+                    (0..n_beta)
+                        .map(|j| table.value(l, m as i64, mp as i64, j))
+                        .collect()
+                })
+                .collect();
             for l in m..bandwidth {
                 let row = &rows[l - m];
                 for (j, &value) in row.iter().enumerate() {

@@ -71,10 +71,10 @@ def voxelize(
             raise ShapeError(f"origin must have shape (3,), got shape {grid_origin.shape}")
         if len(shape) != 3:
             raise ShapeError(f"shape must hold three sizes, got {shape!r}")
-        grid_shape = tuple(non_negative_int(s, "shape entry") for s in shape)  # type: ignore[assignment]
-    values, dropped = _core.voxelize(
-        p, tuple(float(x) for x in grid_origin), _resolution(resolution), tuple(grid_shape)
-    )
+        nx, ny, nz = (non_negative_int(s, "shape entry") for s in shape)
+        grid_shape = (nx, ny, nz)
+    ox, oy, oz = (float(x) for x in grid_origin)
+    values, dropped = _core.voxelize(p, (ox, oy, oz), _resolution(resolution), grid_shape)
     return VoxelGrid(
         values, np.asarray(grid_origin, dtype=np.float64), float(resolution), int(dropped)
     )
