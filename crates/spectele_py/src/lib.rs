@@ -4,6 +4,7 @@
 
 use pyo3::prelude::*;
 
+mod convert;
 mod errors;
 mod spectral;
 mod translation;

@@ -11,32 +11,8 @@ use spectral_core::so3_correlation::So3Grid;
 use spectral_core::so3_peaks::{rotation_peaks as core_rotation_peaks, PeakOptions};
 use spectral_core::{egi as core_egi, sht, wigner, SpectralError};
 
+use crate::convert::triples;
 use crate::errors::{run_released, to_py_err};
-
-/// Rows of an (N, 3) array as fixed-size triples.
-pub fn triples(
-    py: Python<'_>,
-    array: &PyReadonlyArray2<'_, f64>,
-    what: &'static str,
-) -> PyResult<Vec<[f64; 3]>> {
-    let shape = array.shape();
-    if shape[1] != 3 {
-        return Err(to_py_err(
-            py,
-            SpectralError::ShapeMismatch {
-                what,
-                expected: "(N, 3)".into(),
-                got: format!("{shape:?}"),
-            },
-        ));
-    }
-    let view = array.as_array();
-    Ok(view
-        .rows()
-        .into_iter()
-        .map(|r| [r[0], r[1], r[2]])
-        .collect())
-}
 
 fn square_grid(py: Python<'_>, grid: &PyReadonlyArray2<'_, f64>) -> PyResult<(usize, Vec<f64>)> {
     let shape = grid.shape();

@@ -8,8 +8,8 @@ use pyo3::prelude::*;
 use spectral_core::phase_correlation::{phase_correlate, TranslationPeak, VoxelSpectrum};
 use spectral_core::voxel::{voxelize as core_voxelize, VoxelGridSpec};
 
+use crate::convert::triples;
 use crate::errors::run_released;
-use crate::spectral::triples;
 
 /// (shift_voxels, translation, delta_max, index) of a peak.
 type PeakTuple = ([f64; 3], [f64; 3], f64, [usize; 3]);
