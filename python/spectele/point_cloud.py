@@ -20,11 +20,14 @@ class PointCloud:
     """``N`` points with unit normals, float64 ``(N, 3)`` arrays in one frame (metres).
 
     Normals are normalised on construction; a zero-length normal is an error.
+    ``view_index`` (optional, ``(N,)`` int) says which camera view saw each point.
     """
 
-    __slots__ = ("_normals", "_points")
+    __slots__ = ("_normals", "_points", "_view_index")
 
-    def __init__(self, points: ArrayLike, normals: ArrayLike) -> None:
+    def __init__(
+        self, points: ArrayLike, normals: ArrayLike, view_index: ArrayLike | None = None
+    ) -> None:
         p = vectors(points, "points")
         n = vectors(normals, "normals")
         if n.shape != p.shape:
@@ -40,6 +43,16 @@ class PointCloud:
             )
         self._points: FloatArray = p
         self._normals: FloatArray = n / length[:, None]
+        self._view_index: NDArray[np.int64] | None = None
+        if view_index is not None:
+            views = np.asarray(view_index)
+            if views.shape != (len(p),) or not np.issubdtype(views.dtype, np.integer):
+                raise ShapeError(
+                    f"view_index must be {len(p)} integers (one per point), "
+                    f"got shape {views.shape} of {views.dtype}"
+                )
+            self._view_index = views.astype(np.int64)
+            self._view_index.flags.writeable = False
         self._points.flags.writeable = False
         self._normals.flags.writeable = False
 
@@ -53,6 +66,11 @@ class PointCloud:
         """``(N, 3)`` unit normals (read-only)."""
         return self._normals
 
+    @property
+    def view_index(self) -> NDArray[np.int64] | None:
+        """``(N,)`` index of the view that saw each point, or None (read-only)."""
+        return self._view_index
+
     def __len__(self) -> int:
         return int(self._points.shape[0])
 
@@ -65,7 +83,9 @@ class PointCloud:
         if T.shape != (4, 4):
             raise ShapeError(f"T_new_old must have shape (4, 4), got shape {T.shape}")
         rotation, translation = T[:3, :3], T[:3, 3]
-        return PointCloud(self._points @ rotation.T + translation, self._normals @ rotation.T)
+        return PointCloud(
+            self._points @ rotation.T + translation, self._normals @ rotation.T, self._view_index
+        )
 
     def bounds(self) -> tuple[FloatArray, FloatArray]:
         """Lower and upper corners of the axis-aligned bounding box."""
@@ -76,6 +96,14 @@ class PointCloud:
             isinstance(other, PointCloud)
             and np.array_equal(self._points, other._points)
             and np.array_equal(self._normals, other._normals)
+            and (
+                (self._view_index is None and other._view_index is None)
+                or (
+                    self._view_index is not None
+                    and other._view_index is not None
+                    and np.array_equal(self._view_index, other._view_index)
+                )
+            )
         )
 
     __hash__ = None  # type: ignore[assignment]
