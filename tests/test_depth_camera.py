@@ -5,7 +5,6 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-
 from spectele.acquisition.depth_camera import DepthCameraModel, capture
 from spectele.errors import OutOfRangeError
 
