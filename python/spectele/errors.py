@@ -44,9 +44,19 @@ class TooLargeError(SpecteleError, MemoryError):
     """A request that would need more memory than the machine has."""
 
 
+class FileFormatError(SpecteleError, ValueError):
+    """A file that is not in a supported format, or is malformed or truncated."""
+
+
+class MissingFileError(SpecteleError, FileNotFoundError):
+    """A file to read that does not exist."""
+
+
 __all__ = [
     "BandwidthError",
     "EmptyInputError",
+    "FileFormatError",
+    "MissingFileError",
     "NonFiniteError",
     "NormalError",
     "NotRealFunctionError",

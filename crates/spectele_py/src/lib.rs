@@ -4,6 +4,7 @@
 
 use pyo3::prelude::*;
 
+mod cloud;
 mod convert;
 mod errors;
 mod spectral;
@@ -23,5 +24,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(translation::voxelize, m)?)?;
     m.add_function(wrap_pyfunction!(translation::phase_correlation, m)?)?;
     m.add_class::<translation::PhaseCorrelator>()?;
+    m.add_function(wrap_pyfunction!(cloud::nearest_distances, m)?)?;
+    m.add_function(wrap_pyfunction!(cloud::estimate_normals, m)?)?;
+    m.add_function(wrap_pyfunction!(cloud::voxel_downsample, m)?)?;
     Ok(())
 }

@@ -8,14 +8,20 @@
 //! - [`so3_correlation`]: the fast correlation of two functions on S^2 over all of SO(3).
 //! - [`so3_peaks`]: local maxima of a correlation on the SO(3) grid, refined below the grid.
 //! - [`voxel`], [`fft3`], [`phase_correlation`]: the translation search on R^3.
+//! - [`kdtree`]: a static kd-tree for k-nearest and radius queries on points of R^3.
+//! - [`normals`]: PCA surface normals oriented towards the viewpoints.
+//! - [`downsample`]: voxel-grid downsampling of point clouds.
 //!
 //! Pure Rust; the Python layer lives in the `spectele_py` crate.
 
+pub mod downsample;
 pub mod egi;
 pub mod error;
 pub mod euler;
 pub mod fft3;
+pub mod kdtree;
 pub mod memory;
+pub mod normals;
 pub mod phase_correlation;
 pub mod s2_grid;
 pub mod sht;
