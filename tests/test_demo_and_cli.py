@@ -85,3 +85,19 @@ def test_native_stub_lists_every_native_name() -> None:
         name for name in native if f"def {name}(" not in stub and f"class {name}" not in stub
     }
     assert not missing, f"_core.pyi lacks {sorted(missing)}"
+
+
+def test_point_cloud_files_and_meshes(tmp_path: Path) -> None:
+    import trimesh
+
+    box = trimesh.creation.box(extents=(0.1, 0.2, 0.3))
+    cloud = st.PointCloud.from_mesh(box, n_points=500, seed=1)
+    assert len(cloud) == 500
+    # Outward normals of a box centred at the origin point away from it.
+    assert np.all(np.einsum("ij,ij->i", cloud.points, cloud.normals) > 0)
+    path = tmp_path / "box.stl"
+    box.export(path)
+    assert st.PointCloud.from_mesh(str(path), n_points=500, seed=1) == cloud
+    views = st.PointCloud(cloud.points, cloud.normals, np.arange(500) % 4)
+    views.write(tmp_path / "cloud.ply")
+    assert st.PointCloud.read(tmp_path / "cloud.ply") == views

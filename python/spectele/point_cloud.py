@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from os import PathLike
 from typing import Any
 
 import numpy as np
@@ -86,6 +87,41 @@ class PointCloud:
         return PointCloud(
             self._points @ rotation.T + translation, self._normals @ rotation.T, self._view_index
         )
+
+    @classmethod
+    def from_mesh(
+        cls, mesh: str | PathLike[str] | Any, n_points: int = 20000, seed: int = 0
+    ) -> PointCloud:
+        """``n_points`` points sampled uniformly on a closed mesh (a file trimesh
+        reads, or a ``trimesh.Trimesh``), with outward normals, in the mesh's frame."""
+        import trimesh
+
+        from .objects.sampling import sample_surface
+
+        loaded = trimesh.load(str(mesh), force="mesh") if isinstance(mesh, str | PathLike) else mesh
+        if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+            raise ShapeError(f"{mesh!r} is not a triangle mesh with faces")
+        return sample_surface(
+            np.asarray(loaded.vertices, dtype=np.float64),
+            np.asarray(loaded.faces, dtype=np.int64),
+            n_points,
+            seed,
+            what=str(mesh),
+        )
+
+    @classmethod
+    def read(cls, path: str | PathLike[str]) -> PointCloud:
+        """A cloud from a PLY or PCD file with normals (see :mod:`spectele.cloud_io`)."""
+        from .cloud_io import read_cloud
+
+        points, normals, views = read_cloud(path)
+        return cls(points, normals, views)
+
+    def write(self, path: str | PathLike[str]) -> None:
+        """Writes the cloud as binary PLY (points, normals and view index if any)."""
+        from .cloud_io import write_ply
+
+        write_ply(path, self._points, self._normals, self._view_index)
 
     def bounds(self) -> tuple[FloatArray, FloatArray]:
         """Lower and upper corners of the axis-aligned bounding box."""
