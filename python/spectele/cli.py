@@ -4,10 +4,38 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
+from pathlib import Path
 
 from . import demo
 from .errors import SpecteleError
+
+
+def _scene(args: argparse.Namespace) -> int:
+    # Imported here: the cell pulls in MuJoCo, which the demo does not need.
+    from .acquisition import ScanSettings, scan_heap, write_scene
+    from .cell import Heap
+    from .objects import default_objects, load_object_folder
+
+    objects = load_object_folder(args.object_folder) if args.object_folder else default_objects()
+    start = time.perf_counter()
+    heap = Heap.generate(objects, count=args.objects, seed=args.seed)
+    settle_seconds = time.perf_counter() - start
+    scan = scan_heap(heap.cell, ScanSettings(views=args.views), seed=args.seed)
+    paths = write_scene(Path(args.out), objects, heap, scan)
+    state = "settled" if heap.settled else "NOT settled within the time cap"
+    print(f"heap of {len(heap.names)} objects ({state}) in {settle_seconds:.2f} s:")
+    for name, T in sorted(heap.poses().items(), key=lambda item: objects[item[0]].id):
+        x, y, z = T[:3, 3]
+        print(f"  {objects[name].id:3d} {name:22s} at ({x:+.3f}, {y:+.3f}, {z:+.3f}) m")
+    if heap.fell_off:
+        print(f"fell off the table: {', '.join(heap.fell_off)}")
+    stages = ", ".join(f"{stage} {s:.2f} s" for stage, s in scan.seconds.items())
+    print(f"scan: {len(scan.cloud)} points from {len(scan.T_world_cameras)} views ({stages})")
+    for kind, path in paths.items():
+        print(f"wrote {kind}: {path}")
+    return 0
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -37,6 +65,20 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--bandwidth", type=int, default=64, help="SO(3) bandwidth, power of two (64)")
     d.add_argument("--voxel-size", type=float, default=0.003, help="voxel edge, metres (0.003)")
     d.set_defaults(handler=_demo)
+
+    sc = commands.add_parser(
+        "scene", help="build a random heap in the simulated cell and scan it from four views"
+    )
+    sc.add_argument("--seed", type=int, default=0, help="random seed of the heap (default 0)")
+    sc.add_argument("--objects", type=int, default=8, help="objects in the heap (default 8)")
+    sc.add_argument("--views", type=int, default=4, help="camera viewpoints (default 4)")
+    sc.add_argument("--out", default="out/scene", help="output folder (default out/scene)")
+    sc.add_argument(
+        "--object-folder",
+        default=None,
+        help="a folder of object meshes (one subfolder each) instead of the built-in set",
+    )
+    sc.set_defaults(handler=_scene)
     return parser
 
 

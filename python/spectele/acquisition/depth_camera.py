@@ -89,6 +89,7 @@ def _cast(
     origin: FloatArray,
     directions: FloatArray,
     cutoff: float,
+    exclude_body: int,
 ) -> tuple[FloatArray, NDArray[np.int32], FloatArray]:
     n = len(directions)
     geom_ids = np.empty(n, dtype=np.int32)
@@ -101,7 +102,7 @@ def _cast(
         np.ascontiguousarray(directions.ravel()),
         None,
         1,
-        -1,
+        exclude_body,
         geom_ids,
         dist,
         normals,
@@ -117,14 +118,16 @@ def capture(
     T_world_camera: FloatArray,
     camera: DepthCameraModel,
     rng: np.random.Generator,
+    exclude_body: int = -1,
 ) -> DepthFrame:
     """One depth capture from ``T_world_camera`` of the model's current state (after
-    ``mj_forward``)."""
+    ``mj_forward``). ``exclude_body`` is the body the camera is mounted in, whose
+    geoms (the housing around the lens) the rays must not hit."""
     rotation, origin = T_world_camera[:3, :3], T_world_camera[:3, 3]
     rays_cam = camera.rays_camera()
     rays = rays_cam @ rotation.T
     cutoff = camera.max_range / rays_cam[:, 2].min()
-    dist, geom_ids, normals = _cast(model, data, origin, rays, cutoff)
+    dist, geom_ids, normals = _cast(model, data, origin, rays, cutoff, exclude_body)
     depth = dist * rays_cam[:, 2]
     hit = (geom_ids >= 0) & (depth >= camera.min_range) & (depth <= camera.max_range)
     # Grazing incidence: the projected pattern smears out and no depth is found.
@@ -140,7 +143,7 @@ def capture(
     to_points = points - second
     reach = np.linalg.norm(to_points, axis=1)
     directions = to_points / reach[:, None]
-    dist2, ids2, _ = _cast(model, data, second, directions, float(reach.max()) + 1.0)
+    dist2, ids2, _ = _cast(model, data, second, directions, float(reach.max()) + 1.0, exclude_body)
     seen_twice = (ids2 >= 0) & (dist2 >= reach - STEREO_OCCLUSION_SLACK)
     seen_twice &= np.abs(np.einsum("ij,ij->i", surface_normals, directions)) >= cos_limit
     points, ids = points[seen_twice], ids[seen_twice]

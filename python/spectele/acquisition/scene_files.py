@@ -1,0 +1,39 @@
+"""Writing an acquired scene to a folder: the cloud, its ground truth and a picture."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..cell import Heap
+from ..objects import ObjectSet
+from ..pictures import save_heap_and_cloud
+from .scan import Scan
+
+CLOUD_FILE, TRUTH_FILE, PICTURE_FILE = "cloud.ply", "ground_truth.json", "scene.png"
+
+
+def write_scene(out: Path, objects: ObjectSet, heap: Heap, scan: Scan) -> dict[str, Path]:
+    """Writes ``cloud.ply`` (world frame, with normals and view index),
+    ``ground_truth.json`` (``T_world_object`` of every object, the camera poses)
+    and ``scene.png`` into ``out``; returns the paths by kind."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"cloud": out / CLOUD_FILE, "truth": out / TRUTH_FILE, "picture": out / PICTURE_FILE}
+    scan.cloud.write(paths["cloud"])
+    poses = heap.poses()
+    truth = {
+        "frame": "world",
+        "units": "metres",
+        "seed": heap.seed,
+        "settled": heap.settled,
+        "objects": [
+            {"name": name, "id": objects[name].id, "T_world_object": T.tolist()}
+            for name, T in sorted(poses.items(), key=lambda item: objects[item[0]].id)
+        ],
+        "removed": list(heap.removed),
+        "T_world_cameras": [T.tolist() for T in scan.T_world_cameras],
+        "points": len(scan.cloud),
+    }
+    paths["truth"].write_text(json.dumps(truth, indent=2))
+    save_heap_and_cloud(paths["picture"], objects, poses, scan.cloud)
+    return paths
