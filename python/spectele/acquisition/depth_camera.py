@@ -90,6 +90,7 @@ def _cast(
     directions: FloatArray,
     cutoff: float,
     exclude_body: int,
+    geom_groups: NDArray[np.uint8] | None,
 ) -> tuple[FloatArray, NDArray[np.int32], FloatArray]:
     n = len(directions)
     geom_ids = np.empty(n, dtype=np.int32)
@@ -100,7 +101,7 @@ def _cast(
         data,
         np.ascontiguousarray(origin, dtype=np.float64),
         np.ascontiguousarray(directions.ravel()),
-        None,
+        geom_groups,
         1,
         exclude_body,
         geom_ids,
@@ -119,15 +120,21 @@ def capture(
     camera: DepthCameraModel,
     rng: np.random.Generator,
     exclude_body: int = -1,
+    visible_groups: tuple[int, ...] | None = None,
 ) -> DepthFrame:
     """One depth capture from ``T_world_camera`` of the model's current state (after
     ``mj_forward``). ``exclude_body`` is the body the camera is mounted in, whose
-    geoms (the housing around the lens) the rays must not hit."""
+    geoms (the housing around the lens) the rays must not hit; ``visible_groups``
+    are the geom groups the camera sees (all when None)."""
+    groups = None
+    if visible_groups is not None:
+        groups = np.zeros(6, dtype=np.uint8)
+        groups[list(visible_groups)] = 1
     rotation, origin = T_world_camera[:3, :3], T_world_camera[:3, 3]
     rays_cam = camera.rays_camera()
     rays = rays_cam @ rotation.T
     cutoff = camera.max_range / rays_cam[:, 2].min()
-    dist, geom_ids, normals = _cast(model, data, origin, rays, cutoff, exclude_body)
+    dist, geom_ids, normals = _cast(model, data, origin, rays, cutoff, exclude_body, groups)
     depth = dist * rays_cam[:, 2]
     hit = (geom_ids >= 0) & (depth >= camera.min_range) & (depth <= camera.max_range)
     # Grazing incidence: the projected pattern smears out and no depth is found.
@@ -143,7 +150,9 @@ def capture(
     to_points = points - second
     reach = np.linalg.norm(to_points, axis=1)
     directions = to_points / reach[:, None]
-    dist2, ids2, _ = _cast(model, data, second, directions, float(reach.max()) + 1.0, exclude_body)
+    dist2, ids2, _ = _cast(
+        model, data, second, directions, float(reach.max()) + 1.0, exclude_body, groups
+    )
     seen_twice = (ids2 >= 0) & (dist2 >= reach - STEREO_OCCLUSION_SLACK)
     seen_twice &= np.abs(np.einsum("ij,ij->i", surface_normals, directions)) >= cos_limit
     points, ids = points[seen_twice], ids[seen_twice]

@@ -13,12 +13,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cell import Cell, solve_ik, viewpoints_around
+from ..cell.robot import ROBOT_GROUP
+from ..cell.scene import OBJECT_SURFACE_GROUP, STATIC_GROUP
 from ..cloud_ops import estimate_normals, voxel_downsample
 from ..errors import EmptyInputError
 from ..point_cloud import PointCloud
 from .depth_camera import DepthCameraModel, DepthFrame, capture
 
 FloatArray = NDArray[np.float64]
+
+#: What the camera sees: the static world, the robot and the objects' surface meshes
+#: (not their convex collision pieces).
+SEEN_GROUPS = (STATIC_GROUP, ROBOT_GROUP, OBJECT_SURFACE_GROUP)
 
 
 @dataclass(frozen=True)
@@ -85,7 +91,9 @@ def scan_heap(
         seconds["move arm (IK)"] += time.perf_counter() - start
         start = time.perf_counter()
         reached = cell.T_world_camera()
-        frame = capture(cell.model, cell.data, reached, settings.camera, rng, camera_body)
+        frame = capture(
+            cell.model, cell.data, reached, settings.camera, rng, camera_body, SEEN_GROUPS
+        )
         keep = crop_to_heap(cell, frame, settings.table_margin)
         points.append(frame.points_world[keep])
         views.append(np.full(int(keep.sum()), index))

@@ -12,8 +12,9 @@ Layout (world frame, metres, z up):
 * objects: free bodies made of convex-piece mesh geoms, mass from the model.
 
 Geom groups: static world :data:`STATIC_GROUP`, robot
-:data:`~spectele.cell.robot.ROBOT_GROUP`, objects :data:`OBJECT_GROUP`. Objects collide
-with everything; the robot collides with objects only; the static world with objects only.
+:data:`~spectele.cell.robot.ROBOT_GROUP`, objects' convex pieces :data:`OBJECT_GROUP` and
+objects' surface meshes :data:`OBJECT_SURFACE_GROUP` (seen by the camera, never colliding).
+Objects collide with everything; the robot and the static world with objects only.
 """
 
 from __future__ import annotations
@@ -45,6 +46,8 @@ BIN_FLOOR_Z: float = -0.30
 
 STATIC_GROUP: int = 0
 OBJECT_GROUP: int = 2
+#: Group of the objects' surface meshes: what the camera sees (no collision, no mass).
+OBJECT_SURFACE_GROUP: int = 3
 STATIC_CONTYPE: int = 1
 STATIC_CONAFFINITY: int = 4
 OBJECT_CONTYPE: int = 4
@@ -109,7 +112,9 @@ class Cell:
             for n in names
         }
         self._geom_ids = {
-            n: np.flatnonzero(self.model.geom_bodyid == b).astype(np.int64)
+            n: np.flatnonzero(
+                (self.model.geom_bodyid == b) & (self.model.geom_group == OBJECT_GROUP)
+            ).astype(np.int64)
             for n, b in self._body_ids.items()
         }
         for b in self._body_ids.values():  # rotational drag: tames spin-ups on impact
@@ -233,6 +238,22 @@ class Cell:
                     friction=list(OBJECT_FRICTION),
                     rgba=[0.9, 0.3, 0.3, 1.0],
                 )
+            # The surface mesh, for sensing only: it neither collides nor weighs.
+            spec.add_mesh(
+                name=f"surface_{obj.name}",
+                uservert=np.asarray(obj.vertices, np.float64).reshape(-1).tolist(),
+                userface=np.asarray(obj.faces, np.int64).reshape(-1).astype(np.int32).tolist(),
+            )
+            body.add_geom(
+                name=f"obj_{obj.name}_surface",
+                type=mujoco.mjtGeom.mjGEOM_MESH,
+                meshname=f"surface_{obj.name}",
+                mass=0.0,
+                group=OBJECT_SURFACE_GROUP,
+                contype=0,
+                conaffinity=0,
+                rgba=[0.9, 0.3, 0.3, 1.0],
+            )
         return spec
 
     # ------------------------------------------------------------------- layout
@@ -404,6 +425,7 @@ __all__ = [
     "FLOOR_Z",
     "HOME_Q",
     "OBJECT_GROUP",
+    "OBJECT_SURFACE_GROUP",
     "ROBOT_BASE",
     "STATIC_GROUP",
     "TABLE_CENTRE",

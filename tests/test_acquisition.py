@@ -1,0 +1,93 @@
+"""Multi-view acquisition of simulated heaps, checked against their ground truth."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from spectele import cli
+from spectele.acquisition import ScanSettings, scan_heap
+from spectele.cell import Heap
+from spectele.cloud_ops import nearest_distances
+from spectele.errors import OutOfRangeError
+from spectele.objects import (
+    UnknownObjectError,
+    default_objects,
+    load_object_folder,
+    reference_cloud,
+)
+
+YCB = Path(__file__).resolve().parents[2] / "shared" / "data" / "ycb"
+
+
+def surface_points(objects, heap: Heap, name: str, count: int = 60000) -> np.ndarray:
+    T = heap.poses()[name]
+    return reference_cloud(objects[name], count).points @ T[:3, :3].T + T[:3, 3]
+
+
+@pytest.fixture(scope="module")
+def scanned():
+    objects = default_objects()
+    heap = Heap.generate(objects, count=8, seed=5)
+    return objects, heap, scan_heap(heap.cell, seed=5)
+
+
+def test_same_seed_same_heap_and_cloud(scanned) -> None:
+    objects, heap, scan = scanned
+    again = Heap.generate(objects, count=8, seed=5)
+    for name, T in heap.poses().items():
+        np.testing.assert_allclose(again.poses()[name], T, atol=1e-9)
+    assert scan_heap(again.cell, seed=5).cloud == scan.cloud
+
+
+def test_points_lie_on_the_objects_and_every_object_is_seen(scanned) -> None:
+    objects, heap, scan = scanned
+    surfaces = {name: surface_points(objects, heap, name) for name in heap.names}
+    d = nearest_distances(scan.cloud.points, np.vstack(list(surfaces.values())))
+    assert np.mean(d < 0.002) >= 0.99
+    for name, surface in surfaces.items():
+        seen = nearest_distances(surface, scan.cloud.points) < 0.003
+        assert seen.sum() > 50, f"{name} is not seen"
+
+
+def test_no_table_points_and_normals_face_the_camera(scanned) -> None:
+    _, heap, scan = scanned
+    cloud = scan.cloud
+    assert cloud.points[:, 2].min() > heap.cell.table_top_z + 0.002
+    np.testing.assert_allclose(np.linalg.norm(cloud.normals, axis=1), 1.0, atol=1e-9)
+    assert cloud.view_index is not None
+    assert set(np.unique(cloud.view_index)) == {0, 1, 2, 3}
+    cameras = np.array([T[:3, 3] for T in scan.T_world_cameras])
+    to_camera = cameras[cloud.view_index] - cloud.points
+    assert np.all(np.einsum("ij,ij->i", cloud.normals, to_camera) > 0)
+
+
+def test_scene_command_writes_cloud_truth_and_picture(tmp_path: Path) -> None:
+    assert cli.main(["scene", "--seed", "2", "--objects", "6", "--out", str(tmp_path)]) == 0
+    truth = json.loads((tmp_path / "ground_truth.json").read_text())
+    assert len(truth["objects"]) == 6 and len(truth["T_world_cameras"]) == 4
+    assert (tmp_path / "scene.png").stat().st_size > 10_000
+    from spectele import PointCloud
+
+    assert len(PointCloud.read(tmp_path / "cloud.ply")) == truth["points"]
+
+
+@pytest.mark.skipif(not YCB.is_dir(), reason="the YCB development meshes are not present")
+def test_heap_of_ycb_meshes_is_scanned() -> None:
+    objects = load_object_folder(YCB)
+    heap = Heap.generate(objects, count=6, seed=1)
+    scan = scan_heap(heap.cell, ScanSettings(), seed=1)
+    d = nearest_distances(
+        scan.cloud.points, np.vstack([surface_points(objects, heap, n) for n in heap.names])
+    )
+    assert np.mean(d < 0.002) >= 0.99
+
+
+def test_bad_heap_requests() -> None:
+    objects = default_objects()
+    with pytest.raises(OutOfRangeError):
+        Heap.generate(objects, count=len(objects) + 1)
+    with pytest.raises(UnknownObjectError, match="mustard_bottle"):
+        Heap.generate(objects, names=["not_an_object"])
