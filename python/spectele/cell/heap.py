@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,16 +21,21 @@ FloatArray = NDArray[np.float64]
 DROP_AREA: float = 0.15
 #: Vertical gap between the bounding spheres of objects stacked for the drop (m).
 DROP_GAP: float = 0.01
-#: An object is still when its linear / angular speed is below these (m/s, rad/s).
-STILL_LINEAR_SPEED: float = 0.002
-STILL_ANGULAR_SPEED: float = 0.02
+#: The heap is still when over the last STILL_WINDOW seconds no object has moved
+#: more than STILL_DISPLACEMENT (m) nor turned more than STILL_ROTATION (rad):
+#: net motion, not instantaneous speed, which chattering contacts keep above zero.
+STILL_WINDOW: float = 0.3
+STILL_DISPLACEMENT: float = 0.001
+STILL_ROTATION: float = 0.01
 #: Simulated time between releasing one object and the next (s).
 DROP_INTERVAL: float = 0.15
 #: Simulated-time cap for one settling run (s), and how often speeds are checked.
 SETTLE_TIME_CAP: float = 6.0
+#: After this fraction of the time cap, objects still moving get DAMPING_BOOST
+#: times their damping (and a floor of damping on the linear motion too).
+DAMPING_BOOST_AFTER: float = 0.5
+DAMPING_BOOST: float = 30.0
 CHECK_INTERVAL: float = 0.05
-#: Consecutive still checks needed before the heap counts as settled.
-STILL_CHECKS: int = 3
 #: An object whose origin drops this far below the table top has fallen off (m).
 FELL_OFF_DEPTH: float = 0.03
 
@@ -155,10 +161,20 @@ class Heap:
             start = time.perf_counter()
         dt = float(cell.model.opt.timestep)
         chunk = max(1, round(CHECK_INTERVAL / dt))
-        steps, still_checks = 0, 0
+        steps = 0
         fell: list[str] = []
         lin = ang = 0.0
+        free_damping = cell.model.dof_damping.copy()
+        damped = False
+        window = max(1, round(STILL_WINDOW / CHECK_INTERVAL))
+        history: deque[dict[str, FloatArray]] = deque(maxlen=window + 1)
+        still = False
         while steps * dt < time_cap:
+            if not damped and steps * dt >= DAMPING_BOOST_AFTER * time_cap:
+                # Some piles chatter for ever (thin objects on concave ones): damp
+                # the motion that is left so they come to rest where they are.
+                cell.model.dof_damping[cell.object_dofs] *= DAMPING_BOOST
+                damped = True
             cell.step(chunk)
             steps += chunk
             lin = ang = 0.0
@@ -171,13 +187,14 @@ class Heap:
                     continue
                 v, w = cell.object_speed(name)
                 lin, ang = max(lin, v), max(ang, w)
-            still = lin < STILL_LINEAR_SPEED and ang < STILL_ANGULAR_SPEED
-            still_checks = still_checks + 1 if still else 0
-            if still_checks >= STILL_CHECKS:
+            history.append({n: cell.object_pose(n) for n in cell.active_object_names})
+            if len(history) == history.maxlen and _net_motion_small(history[0], history[-1]):
+                still = True
                 break
+        cell.model.dof_damping[:] = free_damping
         cell.forward()
         report = SettleReport(
-            settled=still_checks >= STILL_CHECKS,
+            settled=still,
             sim_time=(steps + steps_before) * dt,
             wall_time=time.perf_counter() - start,
             steps=steps + steps_before,
@@ -188,8 +205,8 @@ class Heap:
         if not report.settled:
             warnings.warn(
                 f"heap did not settle within {time_cap} s of simulated time: fastest object "
-                f"moves at {lin:.4f} m/s, {ang:.4f} rad/s (still means < {STILL_LINEAR_SPEED} "
-                f"m/s and < {STILL_ANGULAR_SPEED} rad/s)",
+                f"moves at {lin:.4f} m/s, {ang:.4f} rad/s (still means moving less than "
+                f"{STILL_DISPLACEMENT} m and {STILL_ROTATION} rad in {STILL_WINDOW} s)",
                 RuntimeWarning,
                 stacklevel=3,
             )
@@ -221,6 +238,21 @@ class Heap:
         self.last_report = self._settle(self.cell)
         self.fell_off.extend(self.last_report.fell_off)
         return self.last_report
+
+
+def _net_motion_small(before: dict[str, FloatArray], after: dict[str, FloatArray]) -> bool:
+    """Whether every object present in both snapshots moved and turned less than the
+    stillness limits between them."""
+    for name, T1 in after.items():
+        T0 = before.get(name)
+        if T0 is None:
+            return False
+        if np.linalg.norm(T1[:3, 3] - T0[:3, 3]) > STILL_DISPLACEMENT:
+            return False
+        cos_angle = (np.trace(T0[:3, :3].T @ T1[:3, :3]) - 1.0) / 2.0
+        if np.arccos(np.clip(cos_angle, -1.0, 1.0)) > STILL_ROTATION:
+            return False
+    return True
 
 
 __all__ = ["DROP_AREA", "Heap", "SettleReport"]

@@ -293,6 +293,14 @@ class Cell:
         """Ids of the convex-piece geoms of object ``name``."""
         return np.array(self._geom_ids[self._check_name(name)], dtype=np.int64)
 
+    @property
+    def object_dofs(self) -> IntArray:
+        """Indices of the degrees of freedom of all objects' free joints."""
+        starts = [
+            int(self.model.jnt_dofadr[self.model.body_jntadr[b]]) for b in self._body_ids.values()
+        ]
+        return np.array([s + k for s in starts for k in range(6)], dtype=np.int64)
+
     def object_body_id(self, name: str) -> int:
         """MuJoCo body id of object ``name``."""
         return self._body_ids[self._check_name(name)]
