@@ -26,3 +26,4 @@ lint: install
 bench: install
 	cargo bench -p spectral_core
 	$(PYTHON) benches/spectral.py
+	$(PYTHON) benches/acquisition.py
