@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from spectele import cli
-from spectele.acquisition import ScanSettings, scan_heap
+from spectele.acquisition import Scan, ScanSettings, scan_heap
 from spectele.cell import Heap
 from spectele.cloud_ops import nearest_distances
 from spectele.errors import OutOfRangeError
 from spectele.objects import (
+    ObjectSet,
     UnknownObjectError,
     default_objects,
     load_object_folder,
@@ -22,19 +23,19 @@ from spectele.objects import (
 YCB = Path(__file__).resolve().parents[2] / "shared" / "data" / "ycb"
 
 
-def surface_points(objects, heap: Heap, name: str, count: int = 60000) -> np.ndarray:
+def surface_points(objects: ObjectSet, heap: Heap, name: str, count: int = 60000) -> np.ndarray:
     T = heap.poses()[name]
     return reference_cloud(objects[name], count).points @ T[:3, :3].T + T[:3, 3]
 
 
 @pytest.fixture(scope="module")
-def scanned():
+def scanned() -> tuple[ObjectSet, Heap, Scan]:
     objects = default_objects()
     heap = Heap.generate(objects, count=8, seed=5)
     return objects, heap, scan_heap(heap.cell, seed=5)
 
 
-def test_same_seed_same_heap_and_cloud(scanned) -> None:
+def test_same_seed_same_heap_and_cloud(scanned: tuple[ObjectSet, Heap, Scan]) -> None:
     objects, heap, scan = scanned
     again = Heap.generate(objects, count=8, seed=5)
     for name, T in heap.poses().items():
@@ -42,7 +43,9 @@ def test_same_seed_same_heap_and_cloud(scanned) -> None:
     assert scan_heap(again.cell, seed=5).cloud == scan.cloud
 
 
-def test_points_lie_on_the_objects_and_every_object_is_seen(scanned) -> None:
+def test_points_lie_on_the_objects_and_every_object_is_seen(
+    scanned: tuple[ObjectSet, Heap, Scan],
+) -> None:
     objects, heap, scan = scanned
     surfaces = {name: surface_points(objects, heap, name) for name in heap.names}
     d = nearest_distances(scan.cloud.points, np.vstack(list(surfaces.values())))
@@ -52,7 +55,7 @@ def test_points_lie_on_the_objects_and_every_object_is_seen(scanned) -> None:
         assert seen.sum() > 50, f"{name} is not seen"
 
 
-def test_no_table_points_and_normals_face_the_camera(scanned) -> None:
+def test_no_table_points_and_normals_face_the_camera(scanned: tuple[ObjectSet, Heap, Scan]) -> None:
     _, heap, scan = scanned
     cloud = scan.cloud
     assert cloud.points[:, 2].min() > heap.cell.table_top_z + 0.002
