@@ -25,7 +25,8 @@ YCB = Path(__file__).resolve().parents[2] / "shared" / "data" / "ycb"
 
 def surface_points(objects: ObjectSet, heap: Heap, name: str, count: int = 60000) -> np.ndarray:
     T = heap.poses()[name]
-    return reference_cloud(objects[name], count).points @ T[:3, :3].T + T[:3, 3]
+    points: np.ndarray = reference_cloud(objects[name], count).points @ T[:3, :3].T + T[:3, 3]
+    return points
 
 
 @pytest.fixture(scope="module")
