@@ -42,3 +42,41 @@ def estimate_normals(points: _F64, k: int, viewpoints: _F64, view_index: _I64) -
 def voxel_downsample(
     points: _F64, voxel: float, normals: _F64 | None = None, view_index: _I64 | None = None
 ) -> tuple[_F64, _F64 | None, _I64 | None]: ...
+
+class TranslationSearch:
+    def __init__(self, scene_points: _F64, resolution: float, margin: float) -> None: ...
+    def place(self, model_points: _F64, rotations: _F64) -> tuple[_F64, _F64]: ...
+    @property
+    def grid(self) -> tuple[_Vec3, float, _Idx3]: ...
+
+# Pose refinement and scoring (crates/spectele_py/src/pose.rs).
+class SceneIndex:
+    """A scene's points, unit normals and kd-tree, shared by many ICP runs and scores."""
+
+    def __init__(self, points: _F64, normals: _F64) -> None: ...
+    def icp(
+        self,
+        model_points: _F64,
+        model_normals: _F64,
+        initial: _F64,
+        max_iterations: int = 30,
+        max_distance: float = 0.01,
+        shrink: bool = False,
+        convergence_translation: float = 1e-5,
+        convergence_rotation: float = 1e-5,
+    ) -> tuple[_F64, float, float, int]:
+        """Point-to-plane ICP from ``initial`` (T_scene_model).
+
+        Returns (T, rmse, inlier_fraction, iterations).
+        """
+    def fitness(
+        self,
+        model_points: _F64,
+        model_normals: _F64,
+        transform: _F64,
+        viewpoints: _F64,
+        inlier_distance: float = 0.005,
+        normal_cos: float = 0.7,
+    ) -> tuple[float, int, int]:
+        """Visible-surface fitness of ``transform``: (fitness, facing, explained)."""
+    def __len__(self) -> int: ...

@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 mod cloud;
 mod convert;
 mod errors;
+mod pose;
 mod spectral;
 mod translation;
 
@@ -24,8 +25,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(translation::voxelize, m)?)?;
     m.add_function(wrap_pyfunction!(translation::phase_correlation, m)?)?;
     m.add_class::<translation::PhaseCorrelator>()?;
+    m.add_class::<translation::TranslationSearch>()?;
     m.add_function(wrap_pyfunction!(cloud::nearest_distances, m)?)?;
     m.add_function(wrap_pyfunction!(cloud::estimate_normals, m)?)?;
     m.add_function(wrap_pyfunction!(cloud::voxel_downsample, m)?)?;
+    m.add_class::<pose::SceneIndex>()?;
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! Bindings of the R^3 translation search: voxel grids and phase correlation.
 
 use numpy::{
-    IntoPyArray, PyArray3, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3,
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3,
     PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
@@ -119,5 +119,70 @@ impl PhaseCorrelator {
     #[getter]
     fn shape(&self) -> [usize; 3] {
         self.scene.spec().shape
+    }
+}
+
+/// The scene gridded and transformed once; rotated models placed against it.
+#[pyclass(module = "spectele._core", frozen)]
+pub struct TranslationSearch {
+    search: spectral_core::pose_search::TranslationSearch,
+}
+
+/// (translations (K, 3), delta_max (K,)) of K rotation candidates.
+type Placements<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+
+#[pymethods]
+impl TranslationSearch {
+    #[new]
+    fn new(
+        py: Python<'_>,
+        scene_points: PyReadonlyArray2<'_, f64>,
+        resolution: f64,
+        margin: f64,
+    ) -> PyResult<Self> {
+        let points = triples(py, &scene_points, "scene points")?;
+        let search = run_released(py, || {
+            spectral_core::pose_search::TranslationSearch::new(&points, resolution, margin)
+        })?;
+        Ok(Self { search })
+    }
+
+    /// Best translation and delta_max for each rotation (K, 3, 3) of the model.
+    fn place<'py>(
+        &self,
+        py: Python<'py>,
+        model_points: PyReadonlyArray2<'py, f64>,
+        rotations: PyReadonlyArray3<'py, f64>,
+    ) -> PyResult<Placements<'py>> {
+        let points = triples(py, &model_points, "model points")?;
+        let view = rotations.as_array();
+        let shape = view.shape();
+        if shape[1] != 3 || shape[2] != 3 {
+            return Err(crate::errors::to_py_err(
+                py,
+                spectral_core::SpectralError::ShapeMismatch {
+                    what: "rotations",
+                    expected: "(K, 3, 3)".into(),
+                    got: format!("{shape:?}"),
+                },
+            ));
+        }
+        let matrices: Vec<[[f64; 3]; 3]> = (0..shape[0])
+            .map(|k| std::array::from_fn(|i| std::array::from_fn(|j| view[[k, i, j]])))
+            .collect();
+        let placed = run_released(py, || self.search.place(&points, &matrices))?;
+        let translations: Vec<f64> = placed.iter().flat_map(|p| p.translation).collect();
+        let deltas: Vec<f64> = placed.iter().map(|p| p.delta_max).collect();
+        Ok((
+            translations.into_pyarray(py).reshape([placed.len(), 3])?,
+            deltas.into_pyarray(py),
+        ))
+    }
+
+    /// Grid origin (3,), resolution and shape (3,) of the scene grid.
+    #[getter]
+    fn grid(&self) -> ([f64; 3], f64, [usize; 3]) {
+        let spec = self.search.spec();
+        (spec.origin, spec.resolution, spec.shape)
     }
 }

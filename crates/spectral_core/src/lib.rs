@@ -8,9 +8,12 @@
 //! - [`so3_correlation`]: the fast correlation of two functions on S^2 over all of SO(3).
 //! - [`so3_peaks`]: local maxima of a correlation on the SO(3) grid, refined below the grid.
 //! - [`voxel`], [`fft3`], [`phase_correlation`]: the translation search on R^3.
+//! - [`pose_search`]: that search for many rotation candidates at once (the pose estimator).
 //! - [`kdtree`]: a static kd-tree for k-nearest and radius queries on points of R^3.
 //! - [`normals`]: PCA surface normals oriented towards the viewpoints.
 //! - [`downsample`]: voxel-grid downsampling of point clouds.
+//! - [`icp`]: point-to-plane ICP against a scene indexed once ([`icp::SceneIndex`]).
+//! - [`pose_score`]: the visible-surface fitness of a pose against the scene.
 //!
 //! Pure Rust; the Python layer lives in the `spectele_py` crate.
 
@@ -19,10 +22,13 @@ pub mod egi;
 pub mod error;
 pub mod euler;
 pub mod fft3;
+pub mod icp;
 pub mod kdtree;
 pub mod memory;
 pub mod normals;
 pub mod phase_correlation;
+pub mod pose_score;
+pub mod pose_search;
 pub mod s2_grid;
 pub mod sht;
 pub mod so3_correlation;

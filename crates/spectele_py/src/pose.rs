@@ -1,0 +1,140 @@
+//! Bindings of the pose refinement: a scene indexed once, point-to-plane ICP
+//! against it, and the visible-surface fitness of a pose.
+
+use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use spectral_core::icp::{IcpOptions, SceneIndex as CoreSceneIndex, Transform};
+use spectral_core::pose_score::visible_surface_fitness;
+use spectral_core::SpectralError;
+
+use crate::convert::triples;
+use crate::errors::{run_released, to_py_err};
+
+/// (T (4, 4), rmse, inlier_fraction, iterations) of an ICP run.
+type IcpTuple<'py> = (Bound<'py, PyArray2<f64>>, f64, f64, usize);
+
+/// A (4, 4) array as a row-major matrix.
+fn matrix4(
+    py: Python<'_>,
+    array: &PyReadonlyArray2<'_, f64>,
+    what: &'static str,
+) -> PyResult<Transform> {
+    let shape = array.shape();
+    if shape != [4, 4] {
+        return Err(to_py_err(
+            py,
+            SpectralError::ShapeMismatch {
+                what,
+                expected: "(4, 4)".into(),
+                got: format!("{shape:?}"),
+            },
+        ));
+    }
+    let view = array.as_array();
+    let mut m = [[0.0; 4]; 4];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = view[[i, j]];
+        }
+    }
+    Ok(m)
+}
+
+/// A scene's points, unit normals and kd-tree, built once and shared by many
+/// ICP runs and fitness scores.
+#[pyclass(name = "SceneIndex", module = "spectele._core", frozen)]
+pub struct SceneIndex {
+    inner: CoreSceneIndex,
+}
+
+#[pymethods]
+impl SceneIndex {
+    #[new]
+    fn new(
+        py: Python<'_>,
+        points: PyReadonlyArray2<'_, f64>,
+        normals: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Self> {
+        let points = triples(py, &points, "points")?;
+        let normals = triples(py, &normals, "normals")?;
+        let inner = run_released(py, || CoreSceneIndex::new(&points, &normals))?;
+        Ok(Self { inner })
+    }
+
+    /// Point-to-plane ICP of the model from `initial` (T_scene_model).
+    #[pyo3(signature = (
+        model_points, model_normals, initial, max_iterations=30, max_distance=0.01,
+        shrink=false, convergence_translation=1e-5, convergence_rotation=1e-5
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn icp<'py>(
+        &self,
+        py: Python<'py>,
+        model_points: PyReadonlyArray2<'py, f64>,
+        model_normals: PyReadonlyArray2<'py, f64>,
+        initial: PyReadonlyArray2<'py, f64>,
+        max_iterations: usize,
+        max_distance: f64,
+        shrink: bool,
+        convergence_translation: f64,
+        convergence_rotation: f64,
+    ) -> PyResult<IcpTuple<'py>> {
+        let points = triples(py, &model_points, "model_points")?;
+        let normals = triples(py, &model_normals, "model_normals")?;
+        let initial = matrix4(py, &initial, "initial")?;
+        let options = IcpOptions {
+            max_iterations,
+            max_correspondence_distance: max_distance,
+            shrink,
+            convergence_translation,
+            convergence_rotation,
+        };
+        let out = run_released(py, || self.inner.icp(&points, &normals, initial, &options))?;
+        let flat: Vec<f64> = out.transform.into_iter().flatten().collect();
+        Ok((
+            flat.into_pyarray(py).reshape([4, 4])?,
+            out.rmse,
+            out.inlier_fraction,
+            out.iterations,
+        ))
+    }
+
+    /// Visible-surface fitness of `transform` (T_scene_model): (fitness, facing, explained).
+    #[pyo3(signature = (
+        model_points, model_normals, transform, viewpoints, inlier_distance=0.005,
+        normal_cos=0.7
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn fitness(
+        &self,
+        py: Python<'_>,
+        model_points: PyReadonlyArray2<'_, f64>,
+        model_normals: PyReadonlyArray2<'_, f64>,
+        transform: PyReadonlyArray2<'_, f64>,
+        viewpoints: PyReadonlyArray2<'_, f64>,
+        inlier_distance: f64,
+        normal_cos: f64,
+    ) -> PyResult<(f64, usize, usize)> {
+        let points = triples(py, &model_points, "model_points")?;
+        let normals = triples(py, &model_normals, "model_normals")?;
+        let transform = matrix4(py, &transform, "transform")?;
+        let viewpoints = triples(py, &viewpoints, "viewpoints")?;
+        let out = run_released(py, || {
+            visible_surface_fitness(
+                &self.inner,
+                &points,
+                &normals,
+                transform,
+                &viewpoints,
+                inlier_distance,
+                normal_cos,
+            )
+        })?;
+        Ok((out.fitness, out.facing, out.explained))
+    }
+
+    /// Number of scene points.
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+}

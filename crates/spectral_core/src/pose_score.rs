@@ -1,0 +1,265 @@
+//! Scoring a pose by how well the model's visible surface is explained by
+//! the scene.
+//!
+//! Under `T_scene_model`, a model point *faces* the cameras when its rotated
+//! normal points towards at least one viewpoint (`n . (v - p) > 0`); only such
+//! points could have been seen, so only they count. A facing point is
+//! *explained* when some scene point lies within the inlier distance of it
+//! with a normal that agrees (`n . n_q > normal_cos`). The fitness is
+//! explained / facing, in `[0, 1]`.
+//!
+//! Self-occlusion is not modelled: a facing point hidden behind another part
+//! of the model still counts, which lowers the fitness of concave shapes the
+//! same way for every pose.
+
+use rayon::prelude::*;
+
+use crate::error::{Result, SpectralError};
+use crate::icp::{
+    add, apply, dot, rigid_parts, sub, validate_cloud, validate_points, SceneIndex, Transform,
+};
+
+/// From this many model points on, the points are scored in parallel.
+const PARALLEL_MIN_POINTS: usize = 4096;
+
+/// The fitness of a pose and the counts behind it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fitness {
+    /// `explained / facing`, in `[0, 1]`; 0 when no point faces a viewpoint.
+    pub fitness: f64,
+    /// Model points whose transformed normal faces at least one viewpoint.
+    pub facing: usize,
+    /// Facing points with an agreeing scene point within the inlier distance.
+    pub explained: usize,
+}
+
+/// The visible-surface fitness of `t_scene_model` (see the module
+/// documentation). Model normals need not be unit length.
+///
+/// Errors: empty model or viewpoints, lengths that differ, NaN or infinite
+/// values, a zero normal, a transform that is not rigid, an `inlier_distance`
+/// that is not finite and positive, a `normal_cos` outside `[-1, 1]`.
+pub fn visible_surface_fitness(
+    scene: &SceneIndex,
+    model_points: &[[f64; 3]],
+    model_normals: &[[f64; 3]],
+    t_scene_model: Transform,
+    viewpoints: &[[f64; 3]],
+    inlier_distance: f64,
+    normal_cos: f64,
+) -> Result<Fitness> {
+    let model_normals =
+        validate_cloud(model_points, model_normals, "model_points", "model_normals")?;
+    let (rotation, translation) = rigid_parts(&t_scene_model, "t_scene_model")?;
+    validate_points(viewpoints, "viewpoints")?;
+    if !(inlier_distance.is_finite() && inlier_distance > 0.0) {
+        return Err(SpectralError::OutOfRange {
+            what: "inlier_distance",
+            accepted: "finite and positive (metres)".into(),
+            got: inlier_distance.to_string(),
+        });
+    }
+    if !(-1.0..=1.0).contains(&normal_cos) {
+        return Err(SpectralError::OutOfRange {
+            what: "normal_cos",
+            accepted: "a cosine in [-1, 1]".into(),
+            got: normal_cos.to_string(),
+        });
+    }
+    let max_sq = inlier_distance * inlier_distance;
+    let tree = scene.tree();
+    let scene_normals = scene.normals();
+    // 0: not facing, 1: facing, 2: facing and explained.
+    let classify = |(p, n): (&[f64; 3], &[f64; 3])| -> u8 {
+        let p = add(apply(&rotation, *p), translation);
+        let n = apply(&rotation, *n);
+        if !viewpoints.iter().any(|v| dot(n, sub(*v, p)) > 0.0) {
+            return 0;
+        }
+        // The nearest point settles most cases; otherwise any point in range.
+        let nearest = tree.nearest(p);
+        if nearest.dist_sq > max_sq {
+            return 1;
+        }
+        if dot(n, scene_normals[nearest.index]) > normal_cos {
+            return 2;
+        }
+        let agrees = tree
+            .within_radius(p, inlier_distance)
+            .iter()
+            .any(|q| dot(n, scene_normals[q.index]) > normal_cos);
+        1 + u8::from(agrees)
+    };
+    let (facing, explained) = if model_points.len() >= PARALLEL_MIN_POINTS {
+        model_points
+            .par_iter()
+            .zip(model_normals.par_iter())
+            .with_min_len(512)
+            .map(|pair| tally(classify(pair)))
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+    } else {
+        model_points
+            .iter()
+            .zip(&model_normals)
+            .map(|pair| tally(classify(pair)))
+            .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+    };
+    let fitness = if facing == 0 {
+        0.0
+    } else {
+        explained as f64 / facing as f64
+    };
+    Ok(Fitness {
+        fitness,
+        facing,
+        explained,
+    })
+}
+
+/// (facing, explained) counts of one classified point.
+#[inline]
+fn tally(class: u8) -> (usize, usize) {
+    (usize::from(class >= 1), usize::from(class == 2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::icp::test_shapes::*;
+
+    fn truth() -> Transform {
+        pose([0.3, -0.5, 0.8], 40.0, [0.2, -0.1, 0.6])
+    }
+
+    /// A scene seen from `camera` (points facing it) and the model.
+    #[allow(clippy::type_complexity)]
+    fn setup(camera: [f64; 3]) -> (SceneIndex, Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        let (mp, mn) = three_boxes(20000, 21);
+        let (sp, sn) = three_boxes(40000, 22);
+        let (sp, sn) = transform_cloud(&truth(), &sp, &sn, 0.0005, 23);
+        let (vp, vn): (Vec<_>, Vec<_>) = sp
+            .iter()
+            .zip(&sn)
+            .filter(|(p, n)| dot(**n, sub(camera, **p)) > 0.0)
+            .map(|(p, n)| (*p, *n))
+            .unzip();
+        (SceneIndex::new(&vp, &vn).unwrap(), mp, mn)
+    }
+
+    #[test]
+    fn true_pose_fits_and_shifted_pose_does_not() {
+        let camera = [0.2, -0.6, 1.0];
+        let (scene, mp, mn) = setup(camera);
+        let good =
+            visible_surface_fitness(&scene, &mp, &mn, truth(), &[camera], 0.003, 0.8).unwrap();
+        assert!(good.fitness > 0.97, "{good:?}");
+        assert!(good.facing > 4000 && good.facing < 16000, "{good:?}");
+        assert!(good.explained <= good.facing);
+        let shifted = mul(&pose([0.0, 0.0, 1.0], 0.0, [0.02, 0.0, 0.0]), &truth());
+        let bad =
+            visible_surface_fitness(&scene, &mp, &mn, shifted, &[camera], 0.003, 0.8).unwrap();
+        assert!(bad.fitness < 0.6, "{bad:?}");
+        assert!(bad.fitness < good.fitness - 0.35);
+    }
+
+    #[test]
+    fn only_facing_points_count() {
+        let camera = [0.2, -0.6, 1.0];
+        let (scene, mp, mn) = setup(camera);
+        let centre = [truth()[0][3], truth()[1][3], truth()[2][3]];
+        // The opposite camera sees the other half: no scene point there.
+        let behind = add(centre, sub(centre, camera));
+        let front =
+            visible_surface_fitness(&scene, &mp, &mn, truth(), &[camera], 0.003, 0.8).unwrap();
+        let back =
+            visible_surface_fitness(&scene, &mp, &mn, truth(), &[behind], 0.003, 0.8).unwrap();
+        assert!(back.fitness < 0.05, "{back:?}");
+        // Both cameras together: every point faces one of them.
+        let both =
+            visible_surface_fitness(&scene, &mp, &mn, truth(), &[camera, behind], 0.003, 0.8)
+                .unwrap();
+        assert_eq!(both.facing, mp.len());
+        assert!(front.facing + back.facing >= mp.len() - mp.len() / 50);
+        assert!((both.explained as i64 - front.explained as i64).abs() < 50);
+    }
+
+    #[test]
+    fn small_inputs_run_serially_and_agree() {
+        let (mp, mn) = three_boxes(1000, 31);
+        let scene = SceneIndex::new(&mp, &mn).unwrap();
+        let id = pose([0.0, 0.0, 1.0], 0.0, [0.0; 3]);
+        let all =
+            visible_surface_fitness(&scene, &mp, &mn, id, &[[0.0, 0.0, 1.0]], 1e-6, 0.9).unwrap();
+        assert_eq!(all.fitness, 1.0);
+        assert_eq!(all.explained, all.facing);
+        // Normals flipped: nothing agrees.
+        let flipped: Vec<[f64; 3]> = mn.iter().map(|n| [-n[0], -n[1], -n[2]]).collect();
+        let none =
+            visible_surface_fitness(&scene, &mp, &flipped, id, &[[0.0, 0.0, 1.0]], 1e-6, 0.9)
+                .unwrap();
+        assert_eq!(none.explained, 0);
+        // A viewpoint that nothing faces.
+        let single = visible_surface_fitness(
+            &scene,
+            &[[0.0; 3]],
+            &[[0.0, 0.0, 1.0]],
+            id,
+            &[[0.0, 0.0, -1.0]],
+            0.01,
+            0.5,
+        )
+        .unwrap();
+        assert_eq!(
+            (single.fitness, single.facing, single.explained),
+            (0.0, 0, 0)
+        );
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        let (p, n) = three_boxes(500, 41);
+        let scene = SceneIndex::new(&p, &n).unwrap();
+        let id = pose([0.0, 0.0, 1.0], 0.0, [0.0; 3]);
+        let v = [[0.0, 0.0, 1.0]];
+        let f = |mp: &[[f64; 3]], mn: &[[f64; 3]], t, vs: &[[f64; 3]], d, c| {
+            visible_surface_fitness(&scene, mp, mn, t, vs, d, c)
+        };
+        assert!(matches!(
+            f(&[], &[], id, &v, 0.01, 0.5),
+            Err(SpectralError::Empty { .. })
+        ));
+        assert!(matches!(
+            f(&p, &n, id, &[], 0.01, 0.5),
+            Err(SpectralError::Empty { .. })
+        ));
+        assert!(matches!(
+            f(&p, &n[1..], id, &v, 0.01, 0.5),
+            Err(SpectralError::ShapeMismatch { .. })
+        ));
+        assert!(matches!(
+            f(&p, &n, id, &[[f64::NAN, 0.0, 0.0]], 0.01, 0.5),
+            Err(SpectralError::NonFinite {
+                what: "viewpoints",
+                ..
+            })
+        ));
+        let mut sheared = id;
+        sheared[0][1] = 0.3;
+        assert!(matches!(
+            f(&p, &n, sheared, &v, 0.01, 0.5),
+            Err(SpectralError::OutOfRange { .. })
+        ));
+        for d in [0.0, -0.1, f64::NAN] {
+            assert!(matches!(
+                f(&p, &n, id, &v, d, 0.5),
+                Err(SpectralError::OutOfRange { .. })
+            ));
+        }
+        for c in [1.5, -2.0, f64::NAN] {
+            assert!(matches!(
+                f(&p, &n, id, &v, 0.01, c),
+                Err(SpectralError::OutOfRange { .. })
+            ));
+        }
+    }
+}

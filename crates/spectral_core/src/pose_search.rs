@@ -1,0 +1,161 @@
+//! The translation search of the pose estimator (eqs. cross_power_spectrum and
+//! optimal_transform of the paper): for each rotation candidate, the voxel
+//! grid of the rotated model is phase-correlated with the scene's grid, whose
+//! spectrum is computed once. Candidates are independent, so they run in
+//! parallel; each yields the best translation and its peak height delta_max.
+
+use rayon::prelude::*;
+
+use crate::error::{Result, SpectralError};
+use crate::euler::Matrix3;
+use crate::phase_correlation::{phase_correlate, VoxelSpectrum};
+use crate::voxel::{voxelize, VoxelGridSpec};
+
+/// The scene's grid and spectrum, ready for many rotated models.
+#[derive(Debug)]
+pub struct TranslationSearch {
+    scene: VoxelSpectrum,
+    spec: VoxelGridSpec,
+}
+
+/// One rotation candidate with the translation phase correlation found for it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlacedCandidate {
+    /// Index of the rotation in the list given to [`TranslationSearch::place`].
+    pub rotation_index: usize,
+    /// `t` of `T_scene_model = [R | t]` (metres).
+    pub translation: [f64; 3],
+    /// Height of the correlation peak (eq. optimal_transform ranks by it).
+    pub delta_max: f64,
+}
+
+impl TranslationSearch {
+    /// Grids the scene at `resolution` metres, on a grid that holds the scene with
+    /// a margin of `margin` metres on every side (at least the model's radius, so
+    /// that a model placed anywhere in the scene does not wrap around).
+    pub fn new(scene_points: &[[f64; 3]], resolution: f64, margin: f64) -> Result<Self> {
+        if !(margin.is_finite() && margin >= 0.0) {
+            return Err(SpectralError::OutOfRange {
+                what: "grid margin",
+                accepted: "a finite length >= 0 (metres)".into(),
+                got: margin.to_string(),
+            });
+        }
+        let padding = (margin / resolution).ceil() as usize + 1;
+        let spec = VoxelGridSpec::covering_fft(scene_points, resolution, padding)?;
+        let scene = VoxelSpectrum::new(&voxelize(scene_points, &spec)?)?;
+        Ok(Self { scene, spec })
+    }
+
+    /// The grid the scene was placed on.
+    pub fn spec(&self) -> &VoxelGridSpec {
+        &self.spec
+    }
+
+    /// For every rotation `R`, the translation `t` that best lays `R * model` onto
+    /// the scene, and its delta_max; in the order of `rotations`.
+    pub fn place(
+        &self,
+        model_points: &[[f64; 3]],
+        rotations: &[Matrix3],
+    ) -> Result<Vec<PlacedCandidate>> {
+        if model_points.is_empty() {
+            return Err(SpectralError::Empty {
+                what: "model points",
+                unit: "point",
+            });
+        }
+        let spec = self.spec;
+        // The rotated model is centred on the grid: shifts then stay within +-n/2.
+        let grid_centre: [f64; 3] =
+            std::array::from_fn(|a| spec.origin[a] + 0.5 * spec.resolution * spec.shape[a] as f64);
+        rotations
+            .par_iter()
+            .enumerate()
+            .map(|(rotation_index, r)| {
+                let rotated: Vec<[f64; 3]> = model_points.iter().map(|p| rotate(r, p)).collect();
+                let centroid = centroid(&rotated);
+                let offset: [f64; 3] = std::array::from_fn(|a| grid_centre[a] - centroid[a]);
+                let placed: Vec<[f64; 3]> = rotated
+                    .iter()
+                    .map(|p| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]])
+                    .collect();
+                let model = VoxelSpectrum::new(&voxelize(&placed, &spec)?)?;
+                let peak = phase_correlate(&self.scene, &model)?;
+                Ok(PlacedCandidate {
+                    rotation_index,
+                    translation: std::array::from_fn(|a| offset[a] + peak.translation[a]),
+                    delta_max: peak.delta_max,
+                })
+            })
+            .collect()
+    }
+}
+
+fn rotate(r: &Matrix3, p: &[f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|i| r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2])
+}
+
+fn centroid(points: &[[f64; 3]]) -> [f64; 3] {
+    let n = points.len() as f64;
+    std::array::from_fn(|a| points.iter().map(|p| p[a]).sum::<f64>() / n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::euler::zyz_to_matrix;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Points on the surface of an L-shaped pair of boxes (no symmetry).
+    fn l_shape(count: usize, seed: u64) -> Vec<[f64; 3]> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..count)
+            .map(|i| {
+                let (lo, hi) = if i % 3 == 0 {
+                    ([0.0, 0.0, 0.0], [0.12, 0.04, 0.03])
+                } else {
+                    ([0.0, 0.0, 0.0], [0.04, 0.1, 0.06])
+                };
+                let mut p: [f64; 3] = std::array::from_fn(|a| rng.gen_range(lo[a]..hi[a]));
+                let axis = rng.gen_range(0..3);
+                p[axis] = if rng.gen_bool(0.5) {
+                    lo[axis]
+                } else {
+                    hi[axis]
+                };
+                p
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_true_rotation_recovers_the_translation_and_ranks_first() {
+        let model = l_shape(6000, 1);
+        let r_true = zyz_to_matrix(0.7, 1.1, 2.0);
+        let t_true = [0.31, -0.12, 0.05];
+        let scene: Vec<[f64; 3]> = l_shape(6000, 2)
+            .iter()
+            .map(|p| {
+                let q = rotate(&r_true, p);
+                [q[0] + t_true[0], q[1] + t_true[1], q[2] + t_true[2]]
+            })
+            .collect();
+        let search = TranslationSearch::new(&scene, 0.004, 0.15).unwrap();
+        let wrong = zyz_to_matrix(2.0, 0.4, 0.3);
+        let placed = search.place(&model, &[wrong, r_true]).unwrap();
+        assert!(placed[1].delta_max > placed[0].delta_max);
+        for (found, truth) in placed[1].translation.iter().zip(t_true) {
+            assert!((found - truth).abs() < 0.006, "{:?}", placed[1]);
+        }
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        assert!(TranslationSearch::new(&[], 0.004, 0.1).is_err());
+        assert!(TranslationSearch::new(&[[0.0; 3]], 0.004, f64::NAN).is_err());
+        let search = TranslationSearch::new(&[[0.0; 3], [0.1, 0.1, 0.1]], 0.01, 0.05).unwrap();
+        assert!(search.place(&[], &[zyz_to_matrix(0.0, 0.0, 0.0)]).is_err());
+    }
+}
