@@ -10,7 +10,18 @@ from __future__ import annotations
 from . import errors, spectral
 from .errors import SpecteleError
 from .point_cloud import PointCloud
+from .pose import PoseCandidate, PoseEstimator, PoseResult, segment_object
 
 __version__ = "0.1.0"
 
-__all__ = ["PointCloud", "SpecteleError", "__version__", "errors", "spectral"]
+__all__ = [
+    "PointCloud",
+    "PoseCandidate",
+    "PoseEstimator",
+    "PoseResult",
+    "SpecteleError",
+    "__version__",
+    "errors",
+    "segment_object",
+    "spectral",
+]

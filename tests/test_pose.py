@@ -1,0 +1,140 @@
+"""Pose estimation and segmentation of objects in scene clouds."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import spectele as st
+from spectele.acquisition import ScanSettings, scan_heap
+from spectele.cell import Heap
+from spectele.errors import EmptyInputError, OutOfRangeError, ShapeError
+from spectele.objects import default_objects, diameter, reference_cloud
+from spectele.pose import viewpoints_of
+
+
+def rotation_error_deg(a: np.ndarray, b: np.ndarray) -> float:
+    cos = (np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2
+    return float(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+
+
+def add_s(model: st.PointCloud, T_est: np.ndarray, T_true: np.ndarray) -> float:
+    from spectele.cloud_ops import nearest_distances
+
+    p = model.points[::10]
+    est = p @ T_est[:3, :3].T + T_est[:3, 3]
+    true = p @ T_true[:3, :3].T + T_true[:3, 3]
+    return float(nearest_distances(est, true).mean())
+
+
+@pytest.fixture(scope="module")
+def objects():  # type: ignore[no-untyped-def]
+    return default_objects()
+
+
+@pytest.fixture(scope="module")
+def mustard(objects):  # type: ignore[no-untyped-def]
+    model = reference_cloud(objects["mustard_bottle"], 20000, seed=0)
+    return model, st.PoseEstimator(model)
+
+
+def random_pose(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    T = np.eye(4)
+    T[:3, :3] = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
+    T[:3, 3] = rng.uniform(-0.2, 0.2, 3)
+    return T
+
+
+def test_model_alone_at_a_random_pose_is_recovered_precisely(objects, mustard) -> None:  # type: ignore[no-untyped-def]
+    model, estimator = mustard
+    T_true = random_pose(np.random.default_rng(3))
+    scene = reference_cloud(objects["mustard_bottle"], 20000, seed=7).transformed(T_true)
+    result = estimator.estimate(scene)
+    assert result.found
+    T = result.best.T_scene_model
+    assert np.linalg.norm(T[:3, 3] - T_true[:3, 3]) < 0.002
+    assert rotation_error_deg(T, T_true) < 1.0
+
+
+def test_model_under_the_24_cube_rotations_is_recovered(objects, mustard) -> None:  # type: ignore[no-untyped-def]
+    model, estimator = mustard
+    obj = objects["mustard_bottle"]
+    scene_model = reference_cloud(obj, 20000, seed=11)
+    rotations = [
+        np.array(p) * np.array(s)[:, None]
+        for p in itertools.permutations(np.eye(3))
+        for s in itertools.product((1, -1), repeat=3)
+    ]
+    rotations = [r for r in rotations if np.linalg.det(r) > 0]
+    assert len(rotations) == 24
+    for r in rotations:
+        T_true = np.eye(4)
+        T_true[:3, :3] = r
+        T_true[:3, 3] = [0.05, -0.02, 0.1]
+        result = estimator.estimate(scene_model.transformed(T_true))
+        assert add_s(model, result.best.T_scene_model, T_true) < 0.1 * diameter(obj)
+
+
+@pytest.fixture(scope="module")
+def heap_scan(objects):  # type: ignore[no-untyped-def]
+    heap = Heap.generate(objects, count=6, seed=4)
+    return heap, scan_heap(heap.cell, seed=4)
+
+
+def test_an_absent_object_is_reported_absent(objects, heap_scan) -> None:  # type: ignore[no-untyped-def]
+    heap, scan = heap_scan
+    absent = next(name for name in objects if name not in heap.names)
+    estimator = st.PoseEstimator(reference_cloud(objects[absent], 20000))
+    result = estimator.estimate(scan.cloud, viewpoints=viewpoints_of(scan.T_world_cameras))
+    assert not result.found
+    assert result.warning and "not found" in result.warning
+
+
+def test_one_camera_view_of_an_isolated_object(objects) -> None:  # type: ignore[no-untyped-def]
+    heap = Heap.generate(objects, names=["cracker_box"], seed=2)
+    scan = scan_heap(heap.cell, ScanSettings(views=1), seed=2)
+    model = reference_cloud(objects["cracker_box"], 20000)
+    result = st.PoseEstimator(model).estimate(
+        scan.cloud, viewpoints=viewpoints_of(scan.T_world_cameras)
+    )
+    T_true = heap.poses()["cracker_box"]
+    assert result.found
+    assert add_s(model, result.best.T_scene_model, T_true) < 0.1 * diameter(objects["cracker_box"])
+
+
+def test_segment_object_keeps_the_object_and_little_else(objects, heap_scan) -> None:  # type: ignore[no-untyped-def]
+    from spectele.cloud_ops import nearest_distances
+
+    heap, scan = heap_scan
+    name = heap.names[0]
+    model = reference_cloud(objects[name], 20000)
+    T = heap.poses()[name]
+    segment = st.segment_object(scan.cloud, model, T, margin=0.005)
+    surface = model.transformed(T).points
+    on_object = nearest_distances(scan.cloud.points, surface) < 0.003
+    kept = nearest_distances(segment.points, surface) < 0.003
+    assert kept.sum() >= 0.98 * on_object.sum()
+    assert kept.mean() > 0.7
+
+
+def test_bad_input(objects, mustard) -> None:  # type: ignore[no-untyped-def]
+    model, estimator = mustard
+    with pytest.raises(ShapeError, match="PointCloud"):
+        estimator.estimate(model.points)
+    tiny = st.PointCloud(
+        np.full((10, 3), 0.1) + 1e-4 * np.arange(30).reshape(10, 3), np.tile([0, 0, 1.0], (10, 1))
+    )
+    with pytest.raises(EmptyInputError, match="voxel"):
+        estimator.estimate(tiny)
+    with pytest.raises(OutOfRangeError, match="spans"):
+        st.PoseEstimator(tiny)
+    with pytest.raises(ShapeError):
+        st.segment_object(model, model, np.eye(3))
