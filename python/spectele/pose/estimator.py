@@ -28,6 +28,7 @@ from ..errors import EmptyInputError, OutOfRangeError, ShapeError
 from ..point_cloud import PointCloud
 from ..spectral import egi, rotation_peaks, sh_coefficients, so3_correlation
 from ..spectral._common import check_bandwidth
+from .visibility import DepthMaps
 
 FloatArray = NDArray[np.float64]
 
@@ -170,6 +171,8 @@ class PoseEstimator:
 
         start = time.perf_counter()
         index = _core.SceneIndex(scene.points, scene.normals)
+        ranges = np.linalg.norm(scene.points[:, None, :] - cameras[None], axis=2).min(axis=1)
+        maps = DepthMaps(scene.points, cameras, 1.5 * self.voxel_size / float(np.median(ranges)))
         # Coarse ICP on every kept candidate, then fine ICP on the best few.
         coarse = []
         for k in order:
@@ -184,7 +187,7 @@ class PoseEstimator:
                 2.0 * self.search_voxel,
                 True,
             )
-            score = self._score(index, T, cameras)
+            score = self._score(index, maps, T, cameras)
             coarse.append((score, k, T))
         coarse.sort(key=lambda item: -item[0])
         candidates = []
@@ -199,7 +202,7 @@ class PoseEstimator:
                     2.0 * self.voxel_size,
                     True,
                 )
-                score = self._score(index, T, cameras)
+                score = self._score(index, maps, T, cameras)
             candidates.append(
                 PoseCandidate(np.asarray(T), float(score), float(deltas[k]), float(rmse))
             )
@@ -215,11 +218,19 @@ class PoseEstimator:
             )
         return PoseResult(candidates[:top_k], found, self.presence_threshold, warning, seconds)
 
-    def _score(self, index: _core.SceneIndex, T: FloatArray, cameras: FloatArray) -> float:
+    def _score(
+        self, index: _core.SceneIndex, maps: DepthMaps, T: FloatArray, cameras: FloatArray
+    ) -> float:
+        # Explained share of the camera-facing surface, discounted by the share
+        # the cameras saw through (free space where the surface would be).
         fitness, _, _ = index.fitness(
             self._fine_points, self._fine_normals, T, cameras, 1.5 * self.voxel_size, 0.7
         )
-        return float(fitness)
+        R, t = T[:3, :3], T[:3, 3]
+        seen_through = maps.contradiction(
+            self._fine_points @ R.T + t, self._fine_normals @ R.T, 2.0 * self.voxel_size
+        )
+        return float(fitness) * (1.0 - seen_through)
 
     @staticmethod
     def _viewpoints(scene: PointCloud, viewpoints: ArrayLike | None) -> FloatArray:
