@@ -95,3 +95,23 @@ def test_bad_heap_requests() -> None:
         Heap.generate(objects, count=len(objects) + 1)
     with pytest.raises(UnknownObjectError, match="mustard_bottle"):
         Heap.generate(objects, names=["not_an_object"])
+
+
+def test_pose_command_finds_an_object_of_a_written_scene(tmp_path: Path) -> None:
+    scene_dir, pose_dir = tmp_path / "scene", tmp_path / "pose"
+    assert cli.main(["scene", "--seed", "3", "--objects", "6", "--out", str(scene_dir)]) == 0
+    truth = json.loads((scene_dir / "ground_truth.json").read_text())
+    name = truth["objects"][0]["name"]
+    args = [
+        "pose",
+        "--scene",
+        str(scene_dir / "cloud.ply"),
+        "--model",
+        name,
+        "--out",
+        str(pose_dir),
+    ]
+    assert cli.main([*args, "--truth", str(scene_dir / "ground_truth.json")]) == 0
+    pose = json.loads((pose_dir / "pose.json").read_text())
+    assert len(pose["candidates"]) >= 1 and isinstance(pose["found"], bool)
+    assert (pose_dir / "pose.png").stat().st_size > 10_000

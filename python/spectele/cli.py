@@ -50,6 +50,53 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _pose(args: argparse.Namespace) -> int:
+    import json
+
+    from .objects import default_objects, load_object_folder, reference_cloud
+    from .pictures import save_pose_overlay
+    from .point_cloud import PointCloud
+    from .pose import PoseEstimator
+
+    scene = PointCloud.read(args.scene)
+    if Path(args.model).exists():
+        model = PointCloud.from_mesh(args.model, n_points=20000, seed=0)
+        label = Path(args.model).name
+    else:
+        objects = (
+            load_object_folder(args.object_folder) if args.object_folder else default_objects()
+        )
+        model = reference_cloud(objects[args.model], 20000, seed=0)
+        label = args.model
+    viewpoints = None
+    if args.truth:
+        cameras = json.loads(Path(args.truth).read_text())["T_world_cameras"]
+        viewpoints = [[T[0][3], T[1][3], T[2][3]] for T in cameras]
+    result = PoseEstimator(model).estimate(scene, top_k=5, viewpoints=viewpoints)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    record = {
+        "model": label,
+        "found": result.found,
+        "warning": result.warning,
+        "threshold": result.threshold,
+        "candidates": [
+            {"T_scene_model": c.T_scene_model.tolist(), "score": c.score, "delta_max": c.delta_max}
+            for c in result.candidates
+        ],
+        "seconds": result.seconds,
+    }
+    (out / "pose.json").write_text(json.dumps(record, indent=2))
+    save_pose_overlay(out / "pose.png", scene, model, result.best.T_scene_model, label)
+    state = "found" if result.found else "NOT FOUND"
+    print(f"{label}: {state}, score {result.best.score:.2f} (threshold {result.threshold:.2f})")
+    if result.warning:
+        print(f"warning: {result.warning}")
+    print(f"T_scene_model:\n{result.best.T_scene_model.round(4)}")
+    print(f"wrote {out / 'pose.json'} and {out / 'pose.png'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="spectele", description="Haptic-guided assisted telemanipulation."
@@ -79,6 +126,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="a folder of object meshes (one subfolder each) instead of the built-in set",
     )
     sc.set_defaults(handler=_scene)
+
+    po = commands.add_parser("pose", help="find an object's pose in a scene cloud")
+    po.add_argument("--scene", required=True, help="scene cloud with normals (PLY or PCD)")
+    po.add_argument("--model", required=True, help="object name of the set, or a mesh file")
+    po.add_argument("--object-folder", default=None, help="object set folder (default: built-in)")
+    po.add_argument(
+        "--truth", default=None, help="ground_truth.json of the scene, for its camera positions"
+    )
+    po.add_argument("--out", default="out/pose", help="output folder (default out/pose)")
+    po.set_defaults(handler=_pose)
     return parser
 
 

@@ -89,3 +89,22 @@ def save_heap_and_cloud(
     figure.tight_layout()
     figure.savefig(path)
     plt.close(figure)
+
+
+def save_pose_overlay(
+    path: Path, scene: PointCloud, model: PointCloud, T_scene_model: FloatArray, label: str
+) -> None:
+    """The scene in grey with the model at ``T_scene_model`` in red (the paper's pose figure)."""
+    figure = plt.figure(figsize=(7, 6), dpi=110)
+    ax = figure.add_subplot(1, 1, 1, projection="3d")
+    step = max(1, len(scene) // 30000)
+    s = scene.points[::step]
+    ax.scatter(s[:, 0], s[:, 1], s[:, 2], s=0.3, c="0.6", depthshade=False)
+    posed = model.transformed(T_scene_model).points[:: max(1, len(model) // 5000)]
+    ax.scatter(posed[:, 0], posed[:, 1], posed[:, 2], s=0.6, c="red", depthshade=False)
+    _equal_axes(ax, s)
+    ax.set_title(f"{label}: posed model (red) on the scene (grey)")
+    ax.view_init(elev=35, azim=-60)
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
