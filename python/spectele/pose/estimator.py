@@ -32,8 +32,9 @@ from .visibility import DepthMaps
 
 FloatArray = NDArray[np.float64]
 
-#: A pose scoring at least this is taken as the object being present (calibrated
-#: on simulated heaps with benches/pose_accuracy.py).
+#: A pose scoring at least this is taken as the object being present. Chosen on
+#: simulated heaps with benches/pose_accuracy.py, where the scores of right poses
+#: and of absent objects still overlap: any threshold trades one error for the other.
 DEFAULT_PRESENCE_THRESHOLD = 0.5
 #: ICP iterations on every refined candidate (coarse model points), and on the
 #: FINE_REFINEMENTS best of them afterwards (fine model points).
