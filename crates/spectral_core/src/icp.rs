@@ -343,15 +343,13 @@ impl Scene<'_> {
         centre: [f64; 3],
         distance: f64,
     ) -> Sums {
-        let max_sq = distance * distance;
         let chunk_sums = |(points, normals): (&[[f64; 3]], &[[f64; 3]])| -> Sums {
             let mut s = Sums::ZERO;
             for (p, n) in points.iter().zip(normals) {
                 let p = add(apply(rotation, *p), translation);
-                let hit = self.tree.nearest(p);
-                if hit.dist_sq > max_sq {
+                let Some(hit) = self.tree.nearest_within(p, distance) else {
                     continue;
-                }
+                };
                 let nq = self.normals[hit.index];
                 if dot(apply(rotation, *n), nq) < NORMAL_AGREEMENT {
                     continue;

@@ -102,6 +102,18 @@ impl KdTree {
         best
     }
 
+    /// The nearest point to `query` if one lies within `max_distance`; the search
+    /// prunes with that bound from the start, so queries far from every point
+    /// (the hidden side of a model in ICP) stay cheap.
+    pub fn nearest_within(&self, query: [f64; 3], max_distance: f64) -> Option<Neighbour> {
+        let mut best = Neighbour {
+            index: usize::MAX,
+            dist_sq: max_distance * max_distance,
+        };
+        self.nearest_in(0, &query, &mut best);
+        (best.index != usize::MAX).then_some(best)
+    }
+
     /// The `min(k, len)` nearest points to `query`, nearest first.
     pub fn knn(&self, query: [f64; 3], k: usize) -> Vec<Neighbour> {
         let mut out = Vec::with_capacity(k.min(self.len()));
@@ -451,5 +463,22 @@ mod tests {
             nearest_distances(&[[f64::INFINITY, 0.0, 0.0]], &[[0.0; 3]]),
             Err(SpectralError::NonFinite { what: "query", .. })
         ));
+    }
+
+    #[test]
+    fn nearest_within_agrees_with_brute_force() {
+        let points = random_points(2000, 21);
+        let tree = KdTree::build(&points).unwrap();
+        for (i, q) in random_points(200, 22).into_iter().enumerate() {
+            let radius = 0.02 + 0.1 * (i % 5) as f64;
+            let brute = points
+                .iter()
+                .enumerate()
+                .map(|(j, p)| (j, dist_sq(p, &q)))
+                .filter(|&(_, d)| d <= radius * radius)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let found = tree.nearest_within(q, radius);
+            assert_eq!(found.map(|n| n.index), brute.map(|b| b.0));
+        }
     }
 }
