@@ -90,7 +90,7 @@ class PoseEstimator:
         voxel_size: float = 0.004,
         *,
         search_voxel: float | None = None,
-        rotation_candidates: int = 120,
+        rotation_candidates: int = 250,
         min_separation_deg: float = 8.0,
         refine: int = 8,
         presence_threshold: float = DEFAULT_PRESENCE_THRESHOLD,
