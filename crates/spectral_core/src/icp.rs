@@ -232,20 +232,23 @@ fn run_icp(
         points: scene_points,
         normals: scene_normals,
     };
+    let pairs = |rotation: &[[f64; 3]; 3], translation, centre, distance| {
+        scene.accumulate(
+            model_points,
+            model_normals,
+            rotation,
+            translation,
+            centre,
+            distance,
+        )
+    };
     let model_centroid = centroid(model_points);
     let floor = options.max_correspondence_distance * SHRINK_FLOOR_FRACTION;
     let mut distance = options.max_correspondence_distance;
     let mut iterations = 0;
     while iterations < options.max_iterations {
         let centre = add(apply(&rotation, model_centroid), translation);
-        let sums = scene.accumulate(
-            model_points,
-            model_normals,
-            &rotation,
-            translation,
-            centre,
-            distance,
-        );
+        let sums = pairs(&rotation, translation, centre, distance);
         if sums.count < 6 {
             break;
         }
@@ -270,14 +273,7 @@ fn run_icp(
         }
     }
     let centre = add(apply(&rotation, model_centroid), translation);
-    let sums = scene.accumulate(
-        model_points,
-        model_normals,
-        &rotation,
-        translation,
-        centre,
-        distance,
-    );
+    let sums = pairs(&rotation, translation, centre, distance);
     let rmse = if sums.count == 0 {
         f64::INFINITY
     } else {

@@ -20,6 +20,7 @@ Frames (all right-handed, metres):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -136,17 +137,7 @@ def _add_gripper(spec: mujoco.MjSpec, flange_body: mujoco.MjsBody) -> None:
     gripper.explicitinertial = True
     gripper.mass = GRIPPER_MASS
     gripper.ipos = [0.0, 0.0, PALM_SIZE[2] / 2.0]
-    gripper.inertia = (
-        GRIPPER_MASS
-        / 12.0
-        * np.array(
-            [
-                PALM_SIZE[1] ** 2 + PALM_SIZE[2] ** 2,
-                PALM_SIZE[0] ** 2 + PALM_SIZE[2] ** 2,
-                PALM_SIZE[0] ** 2 + PALM_SIZE[1] ** 2,
-            ]
-        )
-    )
+    gripper.inertia = _box_inertia(GRIPPER_MASS, PALM_SIZE)
     gripper.gravcomp = 1.0
     _add_box(gripper, "palm", [0.0, 0.0, PALM_SIZE[2] / 2.0], PALM_SIZE, grey)
 
@@ -158,17 +149,7 @@ def _add_gripper(spec: mujoco.MjSpec, flange_body: mujoco.MjsBody) -> None:
         )
         finger.explicitinertial = True
         finger.mass = FINGER_MASS
-        finger.inertia = (
-            FINGER_MASS
-            / 12.0
-            * np.array(
-                [
-                    PAD_SIZE[1] ** 2 + PAD_SIZE[2] ** 2,
-                    PAD_SIZE[0] ** 2 + PAD_SIZE[2] ** 2,
-                    PAD_SIZE[0] ** 2 + PAD_SIZE[1] ** 2,
-                ]
-            )
-        )
+        finger.inertia = _box_inertia(FINGER_MASS, PAD_SIZE)
         finger.gravcomp = 1.0
         # Joint value = closing travel of this finger: 0 fully open, half_open closed.
         finger.add_joint(
@@ -386,6 +367,12 @@ class Robot:
                 f"gripper opening must be within [0, {GRIPPER_MAX_OPENING}] m, got {opening}"
             )
         data.ctrl[self.finger_actuators] = (GRIPPER_MAX_OPENING - opening) / 2.0
+
+
+def _box_inertia(mass: float, size: Sequence[float]) -> NDArray[np.float64]:
+    """Principal moments of inertia of a solid box of full extents ``size``."""
+    x, y, z = (float(v) ** 2 for v in size)
+    return mass / 12.0 * np.array([y + z, x + z, x + y])
 
 
 __all__ = [
