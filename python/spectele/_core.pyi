@@ -79,4 +79,13 @@ class SceneIndex:
         normal_cos: float = 0.7,
     ) -> tuple[float, int, int]:
         """Visible-surface fitness of ``transform``: (fitness, facing, explained)."""
+    def explained(
+        self,
+        model_points: _F64,
+        model_normals: _F64,
+        transform: _F64,
+        inlier_distance: float = 0.005,
+        normal_cos: float = 0.7,
+    ) -> NDArray[np.bool_]:
+        """Per model point: a scene point within ``inlier_distance`` agrees with it."""
     def __len__(self) -> int: ...

@@ -1,10 +1,12 @@
 //! Bindings of the pose refinement: a scene indexed once, point-to-plane ICP
 //! against it, and the visible-surface fitness of a pose.
 
-use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 use spectral_core::icp::{IcpOptions, SceneIndex as CoreSceneIndex, Transform};
-use spectral_core::pose_score::visible_surface_fitness;
+use spectral_core::pose_score::{explained_points, visible_surface_fitness};
 use spectral_core::SpectralError;
 
 use crate::convert::triples;
@@ -131,6 +133,34 @@ impl SceneIndex {
             )
         })?;
         Ok((out.fitness, out.facing, out.explained))
+    }
+
+    /// Per model point under `transform`: whether a scene point within
+    /// `inlier_distance` has a normal agreeing with it (cosine above `normal_cos`).
+    #[pyo3(signature = (model_points, model_normals, transform, inlier_distance=0.005, normal_cos=0.7))]
+    fn explained<'py>(
+        &self,
+        py: Python<'py>,
+        model_points: PyReadonlyArray2<'py, f64>,
+        model_normals: PyReadonlyArray2<'py, f64>,
+        transform: PyReadonlyArray2<'py, f64>,
+        inlier_distance: f64,
+        normal_cos: f64,
+    ) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let points = triples(py, &model_points, "model_points")?;
+        let normals = triples(py, &model_normals, "model_normals")?;
+        let transform = matrix4(py, &transform, "transform")?;
+        let mask = run_released(py, || {
+            explained_points(
+                &self.inner,
+                &points,
+                &normals,
+                transform,
+                inlier_distance,
+                normal_cos,
+            )
+        })?;
+        Ok(mask.into_pyarray(py))
     }
 
     /// Number of scene points.

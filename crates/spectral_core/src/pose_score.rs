@@ -52,23 +52,8 @@ pub fn visible_surface_fitness(
         validate_cloud(model_points, model_normals, "model_points", "model_normals")?;
     let (rotation, translation) = rigid_parts(&t_scene_model, "t_scene_model")?;
     validate_points(viewpoints, "viewpoints")?;
-    if !(inlier_distance.is_finite() && inlier_distance > 0.0) {
-        return Err(SpectralError::OutOfRange {
-            what: "inlier_distance",
-            accepted: "finite and positive (metres)".into(),
-            got: inlier_distance.to_string(),
-        });
-    }
-    if !(-1.0..=1.0).contains(&normal_cos) {
-        return Err(SpectralError::OutOfRange {
-            what: "normal_cos",
-            accepted: "a cosine in [-1, 1]".into(),
-            got: normal_cos.to_string(),
-        });
-    }
-    let max_sq = inlier_distance * inlier_distance;
-    let tree = scene.tree();
-    let scene_normals = scene.normals();
+    check_tolerances(inlier_distance, normal_cos)?;
+    let explains = Explains::new(scene, inlier_distance);
     // 0: not facing, 1: facing, 2: facing and explained.
     let classify = |(p, n): (&[f64; 3], &[f64; 3])| -> u8 {
         let p = add(apply(&rotation, *p), translation);
@@ -76,19 +61,7 @@ pub fn visible_surface_fitness(
         if !viewpoints.iter().any(|v| dot(n, sub(*v, p)) > 0.0) {
             return 0;
         }
-        // The nearest point settles most cases; otherwise any point in range.
-        let nearest = tree.nearest(p);
-        if nearest.dist_sq > max_sq {
-            return 1;
-        }
-        if dot(n, scene_normals[nearest.index]) > normal_cos {
-            return 2;
-        }
-        let agrees = tree
-            .within_radius(p, inlier_distance)
-            .iter()
-            .any(|q| dot(n, scene_normals[q.index]) > normal_cos);
-        1 + u8::from(agrees)
+        1 + u8::from(explains.point(p, n, normal_cos))
     };
     let (facing, explained) = if model_points.len() >= PARALLEL_MIN_POINTS {
         model_points
@@ -114,6 +87,90 @@ pub fn visible_surface_fitness(
         facing,
         explained,
     })
+}
+
+/// For each model point under `t_scene_model`, whether the scene explains it:
+/// a scene point within `inlier_distance` whose normal agrees with the point's
+/// (`n . n_q > normal_cos`). Facing is not judged here: the caller decides
+/// which points could have been seen.
+///
+/// Errors as for [`visible_surface_fitness`].
+pub fn explained_points(
+    scene: &SceneIndex,
+    model_points: &[[f64; 3]],
+    model_normals: &[[f64; 3]],
+    t_scene_model: Transform,
+    inlier_distance: f64,
+    normal_cos: f64,
+) -> Result<Vec<bool>> {
+    let model_normals =
+        validate_cloud(model_points, model_normals, "model_points", "model_normals")?;
+    let (rotation, translation) = rigid_parts(&t_scene_model, "t_scene_model")?;
+    check_tolerances(inlier_distance, normal_cos)?;
+    let explains = Explains::new(scene, inlier_distance);
+    let test = |(p, n): (&[f64; 3], &[f64; 3])| {
+        explains.point(
+            add(apply(&rotation, *p), translation),
+            apply(&rotation, *n),
+            normal_cos,
+        )
+    };
+    Ok(if model_points.len() >= PARALLEL_MIN_POINTS {
+        model_points
+            .par_iter()
+            .zip(model_normals.par_iter())
+            .with_min_len(512)
+            .map(test)
+            .collect()
+    } else {
+        model_points.iter().zip(&model_normals).map(test).collect()
+    })
+}
+
+/// The scene-side test of a point already in scene coordinates.
+struct Explains<'a> {
+    scene: &'a SceneIndex,
+    radius: f64,
+}
+
+impl<'a> Explains<'a> {
+    fn new(scene: &'a SceneIndex, radius: f64) -> Self {
+        Self { scene, radius }
+    }
+
+    fn point(&self, p: [f64; 3], n: [f64; 3], normal_cos: f64) -> bool {
+        let normals = self.scene.normals();
+        // The nearest point settles most cases; otherwise any point in range.
+        let nearest = self.scene.tree().nearest(p);
+        if nearest.dist_sq > self.radius * self.radius {
+            return false;
+        }
+        dot(n, normals[nearest.index]) > normal_cos
+            || self
+                .scene
+                .tree()
+                .within_radius(p, self.radius)
+                .iter()
+                .any(|q| dot(n, normals[q.index]) > normal_cos)
+    }
+}
+
+fn check_tolerances(inlier_distance: f64, normal_cos: f64) -> Result<()> {
+    if !(inlier_distance.is_finite() && inlier_distance > 0.0) {
+        return Err(SpectralError::OutOfRange {
+            what: "inlier_distance",
+            accepted: "finite and positive (metres)".into(),
+            got: inlier_distance.to_string(),
+        });
+    }
+    if !(-1.0..=1.0).contains(&normal_cos) {
+        return Err(SpectralError::OutOfRange {
+            what: "normal_cos",
+            accepted: "a cosine in [-1, 1]".into(),
+            got: normal_cos.to_string(),
+        });
+    }
+    Ok(())
 }
 
 /// (facing, explained) counts of one classified point.
@@ -213,6 +270,28 @@ mod tests {
             (single.fitness, single.facing, single.explained),
             (0.0, 0, 0)
         );
+    }
+
+    #[test]
+    fn explained_points_agree_with_the_fitness_counts() {
+        let camera = [0.2, -0.6, 1.0];
+        let (scene, mp, mn) = setup(camera);
+        let mask = explained_points(&scene, &mp, &mn, truth(), 0.003, 0.8).unwrap();
+        assert_eq!(mask.len(), mp.len());
+        let facing: Vec<bool> = mp
+            .iter()
+            .zip(&mn)
+            .map(|(p, n)| {
+                let t = truth();
+                let (r, tr) = rigid_parts(&t, "t").unwrap();
+                dot(apply(&r, *n), sub(camera, add(apply(&r, *p), tr))) > 0.0
+            })
+            .collect();
+        let fit =
+            visible_surface_fitness(&scene, &mp, &mn, truth(), &[camera], 0.003, 0.8).unwrap();
+        let explained_facing = mask.iter().zip(&facing).filter(|(m, f)| **m && **f).count();
+        assert_eq!(explained_facing, fit.explained);
+        assert!(explained_points(&scene, &mp, &mn, truth(), 0.0, 0.8).is_err());
     }
 
     #[test]
