@@ -267,7 +267,7 @@ def heap_scene(objects: ObjectSet, count: int, seed: int, views: int) -> HeapSce
     return HeapScene(
         seed,
         scan.cloud,
-        [np.asarray(T)[:3, 3].copy() for T in scan.T_world_cameras],
+        [np.asarray(T, dtype=np.float64).copy() for T in scan.T_world_cameras],
         {n: np.asarray(T, dtype=np.float64) for n, T in heap.poses().items()},
         absent,
         heap.settled,

@@ -53,10 +53,12 @@ def random_pose(rng: np.random.Generator) -> np.ndarray:
     return T
 
 
-def test_model_alone_at_a_random_pose_is_recovered_precisely(objects, mustard) -> None:  # type: ignore[no-untyped-def]
-    model, estimator = mustard
+def test_model_alone_at_a_random_pose_is_recovered_precisely(objects) -> None:  # type: ignore[no-untyped-def]
+    # The mug: its handle leaves no rotational symmetry, so the pose is unique
+    # (the stand-in mustard bottle looks the same turned half about its axis).
+    estimator = st.PoseEstimator(reference_cloud(objects["mug"], 20000, seed=0))
     T_true = random_pose(np.random.default_rng(3))
-    scene = reference_cloud(objects["mustard_bottle"], 20000, seed=7).transformed(T_true)
+    scene = reference_cloud(objects["mug"], 20000, seed=7).transformed(T_true)
     result = estimator.estimate(scene)
     assert result.found
     T = result.best.T_scene_model

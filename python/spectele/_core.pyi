@@ -46,6 +46,10 @@ def voxel_downsample(
 class TranslationSearch:
     def __init__(self, scene_points: _F64, resolution: float, margin: float) -> None: ...
     def place(self, model_points: _F64, rotations: _F64) -> tuple[_F64, _F64]: ...
+    def place_peaks(
+        self, model_points: _F64, rotations: _F64, peaks: int = 2, min_separation: int = 3
+    ) -> tuple[NDArray[np.uintp], _F64, _F64]:
+        """(rotation_index, translations, delta_max), up to ``peaks`` per rotation."""
     @property
     def grid(self) -> tuple[_Vec3, float, _Idx3]: ...
 
@@ -79,6 +83,16 @@ class SceneIndex:
         normal_cos: float = 0.7,
     ) -> tuple[float, int, int]:
         """Visible-surface fitness of ``transform``: (fitness, facing, explained)."""
+    def fitness_batch(
+        self,
+        model_points: _F64,
+        model_normals: _F64,
+        transforms: _F64,
+        viewpoints: _F64,
+        inlier_distance: float = 0.005,
+        normal_cos: float = 0.7,
+    ) -> _F64:
+        """Visible-surface fitness of each of ``transforms`` (K, 4, 4): (K,) values."""
     def explained(
         self,
         model_points: _F64,

@@ -71,7 +71,7 @@ def _pose(args: argparse.Namespace) -> int:
     viewpoints = None
     if args.truth:
         cameras = json.loads(Path(args.truth).read_text())["T_world_cameras"]
-        viewpoints = [[T[0][3], T[1][3], T[2][3]] for T in cameras]
+        viewpoints = cameras
     result = PoseEstimator(model).estimate(scene, top_k=5, viewpoints=viewpoints)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -2,11 +2,14 @@
 //! against it, and the visible-surface fitness of a pose.
 
 use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods,
+    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3,
+    PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 use spectral_core::icp::{IcpOptions, SceneIndex as CoreSceneIndex, Transform};
-use spectral_core::pose_score::{explained_points, visible_surface_fitness};
+use spectral_core::pose_score::{
+    explained_points, visible_surface_fitness, visible_surface_fitness_batch,
+};
 use spectral_core::SpectralError;
 
 use crate::convert::triples;
@@ -133,6 +136,55 @@ impl SceneIndex {
             )
         })?;
         Ok((out.fitness, out.facing, out.explained))
+    }
+
+    /// Visible-surface fitness of each of `transforms` (K, 4, 4): (K,) values.
+    #[pyo3(signature = (
+        model_points, model_normals, transforms, viewpoints, inlier_distance=0.005, normal_cos=0.7
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn fitness_batch<'py>(
+        &self,
+        py: Python<'py>,
+        model_points: PyReadonlyArray2<'py, f64>,
+        model_normals: PyReadonlyArray2<'py, f64>,
+        transforms: PyReadonlyArray3<'py, f64>,
+        viewpoints: PyReadonlyArray2<'py, f64>,
+        inlier_distance: f64,
+        normal_cos: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let points = triples(py, &model_points, "model_points")?;
+        let normals = triples(py, &model_normals, "model_normals")?;
+        let viewpoints = triples(py, &viewpoints, "viewpoints")?;
+        let shape = transforms.shape();
+        if shape[1] != 4 || shape[2] != 4 {
+            return Err(to_py_err(
+                py,
+                SpectralError::ShapeMismatch {
+                    what: "transforms",
+                    expected: "(K, 4, 4)".into(),
+                    got: format!("{shape:?}"),
+                },
+            ));
+        }
+        let view = transforms.as_array();
+        let poses: Vec<Transform> = view
+            .outer_iter()
+            .map(|m| std::array::from_fn(|i| std::array::from_fn(|j| m[[i, j]])))
+            .collect();
+        let out = run_released(py, || {
+            visible_surface_fitness_batch(
+                &self.inner,
+                &points,
+                &normals,
+                &poses,
+                &viewpoints,
+                inlier_distance,
+                normal_cos,
+            )
+        })?;
+        let values: Vec<f64> = out.iter().map(|f| f.fitness).collect();
+        Ok(values.into_pyarray(py))
     }
 
     /// Per model point under `transform`: whether a scene point within

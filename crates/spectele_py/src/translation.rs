@@ -6,6 +6,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 use spectral_core::phase_correlation::{phase_correlate, TranslationPeak, VoxelSpectrum};
+use spectral_core::pose_search::PlacedCandidate;
 use spectral_core::voxel::{voxelize as core_voxelize, VoxelGridSpec};
 
 use crate::convert::triples;
@@ -155,28 +156,31 @@ impl TranslationSearch {
         rotations: PyReadonlyArray3<'py, f64>,
     ) -> PyResult<Placements<'py>> {
         let points = triples(py, &model_points, "model points")?;
-        let view = rotations.as_array();
-        let shape = view.shape();
-        if shape[1] != 3 || shape[2] != 3 {
-            return Err(crate::errors::to_py_err(
-                py,
-                spectral_core::SpectralError::ShapeMismatch {
-                    what: "rotations",
-                    expected: "(K, 3, 3)".into(),
-                    got: format!("{shape:?}"),
-                },
-            ));
-        }
-        let matrices: Vec<[[f64; 3]; 3]> = (0..shape[0])
-            .map(|k| std::array::from_fn(|i| std::array::from_fn(|j| view[[k, i, j]])))
-            .collect();
+        let matrices = rotation_list(py, &rotations)?;
         let placed = run_released(py, || self.search.place(&points, &matrices))?;
-        let translations: Vec<f64> = placed.iter().flat_map(|p| p.translation).collect();
-        let deltas: Vec<f64> = placed.iter().map(|p| p.delta_max).collect();
-        Ok((
-            translations.into_pyarray(py).reshape([placed.len(), 3])?,
-            deltas.into_pyarray(py),
-        ))
+        let (_, translations, deltas) = placements(py, &placed)?;
+        Ok((translations, deltas))
+    }
+
+    /// Up to `peaks` translations per rotation, each at least `min_separation`
+    /// voxels from the better ones: (rotation_index (M,), translations (M, 3),
+    /// delta_max (M,)), rotation by rotation, best peak first.
+    #[pyo3(signature = (model_points, rotations, peaks=2, min_separation=3))]
+    fn place_peaks<'py>(
+        &self,
+        py: Python<'py>,
+        model_points: PyReadonlyArray2<'py, f64>,
+        rotations: PyReadonlyArray3<'py, f64>,
+        peaks: usize,
+        min_separation: usize,
+    ) -> PyResult<PeakPlacements<'py>> {
+        let points = triples(py, &model_points, "model points")?;
+        let matrices = rotation_list(py, &rotations)?;
+        let placed = run_released(py, || {
+            self.search
+                .place_peaks(&points, &matrices, peaks, min_separation)
+        })?;
+        placements(py, &placed)
     }
 
     /// Grid origin (3,), resolution and shape (3,) of the scene grid.
@@ -185,4 +189,44 @@ impl TranslationSearch {
         let spec = self.search.spec();
         (spec.origin, spec.resolution, spec.shape)
     }
+}
+
+/// (rotation_index, translations, delta_max) of placed candidates.
+type PeakPlacements<'py> = (
+    Bound<'py, PyArray1<usize>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
+fn placements<'py>(py: Python<'py>, placed: &[PlacedCandidate]) -> PyResult<PeakPlacements<'py>> {
+    let indices: Vec<usize> = placed.iter().map(|p| p.rotation_index).collect();
+    let translations: Vec<f64> = placed.iter().flat_map(|p| p.translation).collect();
+    let deltas: Vec<f64> = placed.iter().map(|p| p.delta_max).collect();
+    Ok((
+        indices.into_pyarray(py),
+        translations.into_pyarray(py).reshape([placed.len(), 3])?,
+        deltas.into_pyarray(py),
+    ))
+}
+
+/// A (K, 3, 3) array as rotation matrices.
+fn rotation_list(
+    py: Python<'_>,
+    rotations: &PyReadonlyArray3<'_, f64>,
+) -> PyResult<Vec<[[f64; 3]; 3]>> {
+    let view = rotations.as_array();
+    let shape = view.shape();
+    if shape[1] != 3 || shape[2] != 3 {
+        return Err(crate::errors::to_py_err(
+            py,
+            spectral_core::SpectralError::ShapeMismatch {
+                what: "rotations",
+                expected: "(K, 3, 3)".into(),
+                got: format!("{shape:?}"),
+            },
+        ));
+    }
+    Ok((0..shape[0])
+        .map(|k| std::array::from_fn(|i| std::array::from_fn(|j| view[[k, i, j]])))
+        .collect())
 }

@@ -110,6 +110,27 @@ pub fn phase_correlate(scene: &VoxelSpectrum, model: &VoxelSpectrum) -> Result<T
     Ok(peak)
 }
 
+/// The `count` best translations (see [`translation_peaks`]) of a model
+/// against a precomputed scene spectrum, best first.
+pub fn phase_correlate_peaks(
+    scene: &VoxelSpectrum,
+    model: &VoxelSpectrum,
+    count: usize,
+    min_separation: usize,
+) -> Result<Vec<TranslationPeak>> {
+    check_compatible(&scene.spec, &model.spec)?;
+    let mut delta = correlation_surface(&scene.plan, &scene.spectrum, &model.spectrum)?;
+    let peaks = translation_peaks(
+        &mut delta,
+        scene.spec.shape,
+        scene.spec.resolution,
+        count,
+        min_separation,
+    );
+    scene.plan.recycle_real(delta);
+    peaks
+}
+
 /// As [`phase_correlate`], also returning the correlation surface `delta`
 /// (row-major `[x][y][z]`, cyclic shifts).
 pub fn phase_correlate_surface(
@@ -234,6 +255,63 @@ pub fn translation_peak(
                 }
             },
         );
+    Ok(refined_peak(delta, &spec, best, delta_max))
+}
+
+/// The `count` highest peaks of a correlation surface (see [`translation_peak`]),
+/// best first, each at least `min_separation` voxels (cyclic, per axis) from
+/// the ones before: in clutter the right shift is not always the highest.
+/// `delta` is used as scratch space (cells near each peak are cleared).
+pub fn translation_peaks(
+    delta: &mut [f64],
+    shape: [usize; 3],
+    resolution: f64,
+    count: usize,
+    min_separation: usize,
+) -> Result<Vec<TranslationPeak>> {
+    let first = translation_peak(delta, shape, resolution)?;
+    let spec = VoxelGridSpec::new([0.0; 3], resolution, shape)?;
+    let mut peaks = vec![first];
+    while peaks.len() < count {
+        clear_around(delta, &spec, peaks[peaks.len() - 1].index, min_separation);
+        // Serial: this runs inside the per-candidate parallel loop.
+        let (best, value) =
+            delta.iter().enumerate().fold(
+                (0, f64::NEG_INFINITY),
+                |a, (i, &v)| if v > a.1 { (i, v) } else { a },
+            );
+        if !value.is_finite() {
+            break;
+        }
+        peaks.push(refined_peak(delta, &spec, best, value));
+    }
+    Ok(peaks)
+}
+
+/// Sets the cells within `radius` (cyclic, per axis) of `centre` to -inf.
+fn clear_around(delta: &mut [f64], spec: &VoxelGridSpec, centre: [usize; 3], radius: usize) {
+    let span = |axis: usize| {
+        let n = spec.shape[axis];
+        let r = radius.min((n - 1) / 2);
+        (0..=2 * r).map(move |o| (centre[axis] + n - r + o) % n)
+    };
+    for x in span(0) {
+        for y in span(1) {
+            for z in span(2) {
+                delta[spec.linear_index([x, y, z])] = f64::NEG_INFINITY;
+            }
+        }
+    }
+}
+
+/// The peak at linear cell `best` of `delta`, refined below the voxel.
+fn refined_peak(
+    delta: &[f64],
+    spec: &VoxelGridSpec,
+    best: usize,
+    delta_max: f64,
+) -> TranslationPeak {
+    let shape = spec.shape;
     let [_, ny, nz] = shape;
     let index = [best / (ny * nz), (best / nz) % ny, best % nz];
     let mut shift_voxels = [0.0; 3];
@@ -249,17 +327,18 @@ pub fn translation_peak(
         let at = |offset: usize| {
             let mut cell = index;
             cell[axis] = (s + offset) % n;
-            delta[spec.linear_index(cell)]
+            // Cleared cells (earlier peaks) read as no evidence.
+            delta[spec.linear_index(cell)].max(0.0)
         };
         shift_voxels[axis] = whole + subvoxel_offset(delta_max, at(1), at(n - 1), n);
-        translation[axis] = shift_voxels[axis] * resolution;
+        translation[axis] = shift_voxels[axis] * spec.resolution;
     }
-    Ok(TranslationPeak {
+    TranslationPeak {
         shift_voxels,
         translation,
         delta_max,
         index,
-    })
+    }
 }
 
 /// Foroosh et al. (2002): with the larger neighbour `side` of the peak,
@@ -283,6 +362,23 @@ fn subvoxel_offset(peak: f64, next: f64, prev: f64, n: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn translation_peaks_are_best_first_and_apart() {
+        let shape = [8, 8, 8];
+        let spec = VoxelGridSpec::new([0.0; 3], 0.5, shape).unwrap();
+        let mut delta = vec![0.0; spec.len()];
+        delta[spec.linear_index([1, 2, 3])] = 0.9;
+        delta[spec.linear_index([1, 2, 4])] = 0.8; // beside the first: suppressed
+        delta[spec.linear_index([6, 5, 0])] = 0.7; // wraps to a shift of (-2, -3, 0)
+        let peaks = translation_peaks(&mut delta, shape, 0.5, 3, 1).unwrap();
+        assert_eq!(peaks.len(), 3);
+        assert_eq!(peaks[0].index, [1, 2, 3]);
+        assert_eq!(peaks[1].index, [6, 5, 0]);
+        assert_eq!(peaks[1].delta_max, 0.7);
+        assert_eq!(peaks[1].shift_voxels, [-2.0, -3.0, 0.0]);
+        assert!(peaks[2].delta_max <= 0.7);
+    }
 
     #[test]
     fn subvoxel_offset_is_exact_for_sinc() {

@@ -89,6 +89,56 @@ pub fn visible_surface_fitness(
     })
 }
 
+/// The visible-surface fitness of many poses of one model (a candidate list),
+/// in the order of `transforms`; the poses run in parallel, each serially.
+///
+/// Errors as for [`visible_surface_fitness`], naming the first bad transform.
+pub fn visible_surface_fitness_batch(
+    scene: &SceneIndex,
+    model_points: &[[f64; 3]],
+    model_normals: &[[f64; 3]],
+    transforms: &[Transform],
+    viewpoints: &[[f64; 3]],
+    inlier_distance: f64,
+    normal_cos: f64,
+) -> Result<Vec<Fitness>> {
+    let model_normals =
+        validate_cloud(model_points, model_normals, "model_points", "model_normals")?;
+    validate_points(viewpoints, "viewpoints")?;
+    check_tolerances(inlier_distance, normal_cos)?;
+    let parts = transforms
+        .iter()
+        .map(|t| rigid_parts(t, "transforms"))
+        .collect::<Result<Vec<_>>>()?;
+    let explains = Explains::new(scene, inlier_distance);
+    Ok(parts
+        .par_iter()
+        .map(|(rotation, translation)| {
+            let (facing, explained) = model_points
+                .iter()
+                .zip(&model_normals)
+                .map(|(p, n)| {
+                    let p = add(apply(rotation, *p), *translation);
+                    let n = apply(rotation, *n);
+                    if !viewpoints.iter().any(|v| dot(n, sub(*v, p)) > 0.0) {
+                        return (0, 0);
+                    }
+                    tally(1 + u8::from(explains.point(p, n, normal_cos)))
+                })
+                .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+            Fitness {
+                fitness: if facing == 0 {
+                    0.0
+                } else {
+                    explained as f64 / facing as f64
+                },
+                facing,
+                explained,
+            }
+        })
+        .collect())
+}
+
 /// For each model point under `t_scene_model`, whether the scene explains it:
 /// a scene point within `inlier_distance` whose normal agrees with the point's
 /// (`n . n_q > normal_cos`). Facing is not judged here: the caller decides
@@ -292,6 +342,28 @@ mod tests {
         let explained_facing = mask.iter().zip(&facing).filter(|(m, f)| **m && **f).count();
         assert_eq!(explained_facing, fit.explained);
         assert!(explained_points(&scene, &mp, &mn, truth(), 0.0, 0.8).is_err());
+    }
+
+    #[test]
+    fn batch_fitness_equals_one_pose_at_a_time() {
+        let camera = [0.2, -0.6, 1.0];
+        let (scene, mp, mn) = setup(camera);
+        let poses = [
+            truth(),
+            mul(&pose([0.0, 0.0, 1.0], 0.0, [0.02, 0.0, 0.0]), &truth()),
+            mul(&pose([1.0, 0.0, 0.0], 30.0, [0.0; 3]), &truth()),
+        ];
+        let batch =
+            visible_surface_fitness_batch(&scene, &mp, &mn, &poses, &[camera], 0.003, 0.8).unwrap();
+        for (t, b) in poses.iter().zip(&batch) {
+            let one = visible_surface_fitness(&scene, &mp, &mn, *t, &[camera], 0.003, 0.8).unwrap();
+            assert_eq!(one, *b);
+        }
+        let mut bad = poses;
+        bad[2][0][0] = f64::NAN;
+        assert!(
+            visible_surface_fitness_batch(&scene, &mp, &mn, &bad, &[camera], 0.003, 0.8).is_err()
+        );
     }
 
     #[test]

@@ -2,13 +2,15 @@
 //! optimal_transform of the paper): for each rotation candidate, the voxel
 //! grid of the rotated model is phase-correlated with the scene's grid, whose
 //! spectrum is computed once. Candidates are independent, so they run in
-//! parallel; each yields the best translation and its peak height delta_max.
+//! parallel; each yields its best translations and their peak heights delta_max
+//! (in clutter the right translation of a right rotation is not always the
+//! highest peak, so more than one may be kept).
 
 use rayon::prelude::*;
 
 use crate::error::{Result, SpectralError};
 use crate::euler::Matrix3;
-use crate::phase_correlation::{phase_correlate, VoxelSpectrum};
+use crate::phase_correlation::{phase_correlate_peaks, VoxelSpectrum};
 use crate::voxel::{voxelize, VoxelGridSpec};
 
 /// The scene's grid and spectrum, ready for many rotated models.
@@ -59,17 +61,37 @@ impl TranslationSearch {
         model_points: &[[f64; 3]],
         rotations: &[Matrix3],
     ) -> Result<Vec<PlacedCandidate>> {
+        self.place_peaks(model_points, rotations, 1, 0)
+    }
+
+    /// As [`Self::place`] with up to `peaks` translations per rotation, each at
+    /// least `min_separation` voxels from the better ones: rotation by rotation,
+    /// best peak first.
+    pub fn place_peaks(
+        &self,
+        model_points: &[[f64; 3]],
+        rotations: &[Matrix3],
+        peaks: usize,
+        min_separation: usize,
+    ) -> Result<Vec<PlacedCandidate>> {
         if model_points.is_empty() {
             return Err(SpectralError::Empty {
                 what: "model points",
                 unit: "point",
             });
         }
+        if peaks == 0 {
+            return Err(SpectralError::OutOfRange {
+                what: "peaks per rotation",
+                accepted: "at least 1".into(),
+                got: "0".into(),
+            });
+        }
         let spec = self.spec;
         // The rotated model is centred on the grid: shifts then stay within +-n/2.
         let grid_centre: [f64; 3] =
             std::array::from_fn(|a| spec.origin[a] + 0.5 * spec.resolution * spec.shape[a] as f64);
-        rotations
+        let per_rotation = rotations
             .par_iter()
             .enumerate()
             .map(|(rotation_index, r)| {
@@ -81,14 +103,18 @@ impl TranslationSearch {
                     .map(|p| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]])
                     .collect();
                 let model = VoxelSpectrum::new(&voxelize(&placed, &spec)?)?;
-                let peak = phase_correlate(&self.scene, &model)?;
-                Ok(PlacedCandidate {
-                    rotation_index,
-                    translation: std::array::from_fn(|a| offset[a] + peak.translation[a]),
-                    delta_max: peak.delta_max,
-                })
+                let found = phase_correlate_peaks(&self.scene, &model, peaks, min_separation)?;
+                Ok(found
+                    .into_iter()
+                    .map(|peak| PlacedCandidate {
+                        rotation_index,
+                        translation: std::array::from_fn(|a| offset[a] + peak.translation[a]),
+                        delta_max: peak.delta_max,
+                    })
+                    .collect::<Vec<_>>())
             })
-            .collect()
+            .collect::<Result<Vec<_>>>()?;
+        Ok(per_rotation.into_iter().flatten().collect())
     }
 }
 
@@ -149,6 +175,39 @@ mod tests {
         for (found, truth) in placed[1].translation.iter().zip(t_true) {
             assert!((found - truth).abs() < 0.006, "{:?}", placed[1]);
         }
+    }
+
+    #[test]
+    fn several_peaks_per_rotation_find_both_copies_of_the_model() {
+        let model = l_shape(6000, 3);
+        let r = zyz_to_matrix(0.3, 0.9, -1.2);
+        let shifts = [[0.31, -0.12, 0.05], [0.05, 0.2, 0.02]];
+        let scene: Vec<[f64; 3]> = shifts
+            .iter()
+            .enumerate()
+            .flat_map(|(i, t)| {
+                l_shape(4000, 10 + i as u64).into_iter().map(move |p| {
+                    let q = rotate(&r, &p);
+                    [q[0] + t[0], q[1] + t[1], q[2] + t[2]]
+                })
+            })
+            .collect();
+        let search = TranslationSearch::new(&scene, 0.004, 0.15).unwrap();
+        let placed = search.place_peaks(&model, &[r], 2, 5).unwrap();
+        assert_eq!(placed.len(), 2);
+        assert!(placed[0].delta_max >= placed[1].delta_max);
+        for t in shifts {
+            let hit = placed.iter().any(|p| {
+                p.translation
+                    .iter()
+                    .zip(t)
+                    .all(|(found, truth)| (found - truth).abs() < 0.006)
+            });
+            assert!(hit, "{t:?} not among {placed:?}");
+        }
+        let single = search.place(&model, &[r]).unwrap();
+        assert_eq!(single[0], placed[0]);
+        assert!(search.place_peaks(&model, &[r], 0, 5).is_err());
     }
 
     #[test]

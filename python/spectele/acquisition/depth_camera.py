@@ -58,6 +58,11 @@ class DepthCameraModel:
     def focal_px(self) -> float:
         return float(0.5 * self.width / np.tan(0.5 * np.radians(self.fov_x_deg)))
 
+    @property
+    def fov_y_deg(self) -> float:
+        """Vertical field of view (degrees), from the image size and fov_x_deg."""
+        return float(np.degrees(2 * np.arctan(0.5 * self.height / self.focal_px)))
+
     def rays_camera(self) -> FloatArray:
         """Unit directions of the pixel centres in the optical frame, ``(H * W, 3)``, row-major."""
         f = self.focal_px

@@ -8,10 +8,15 @@ paper's section "Object 3D pose estimation"), refined and scored.
    spectrum computed once) with the grid of the rotated model, ranked by the
    peak height delta_max (eqs. cross_power_spectrum, optimal_transform). This
    runs coarse, over all candidates in parallel, in the Rust core.
-3. Beyond the paper: the best candidates are refined by point-to-plane ICP
-   against the scene, and each final pose is scored by the fraction of the
-   model's camera-facing surface that the scene explains (a scene point within
-   a few millimetres with an agreeing normal). The score decides presence.
+3. Beyond the paper: delta_max alone often ranks the right pose below wrong
+   ones in clutter, so every candidate is also given a quick fitness (the share
+   of the model's camera-facing points with a scene point within a search voxel
+   at the raw pose, in one parallel call), and delta_max times its square picks
+   the candidates to refine by point-to-plane ICP against the scene.
+4. Each refined pose is scored by the share of the model's visible points (see
+   :mod:`.visibility`: facing a camera, not hidden by the model itself or by a
+   nearer scene surface) that the scene explains: a scene point within
+   ``EXPLAINED_DISTANCE`` with an agreeing normal. The score decides presence.
 """
 
 from __future__ import annotations
@@ -23,8 +28,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _core
+from ..acquisition.depth_camera import DepthCameraModel
 from ..cloud_ops import voxel_downsample
-from ..errors import EmptyInputError, OutOfRangeError, ShapeError
+from ..errors import EmptyInputError, NonFiniteError, OutOfRangeError, ShapeError
 from ..point_cloud import PointCloud
 from ..spectral import egi, rotation_peaks, sh_coefficients, so3_correlation
 from ..spectral._common import check_bandwidth
@@ -35,12 +41,25 @@ FloatArray = NDArray[np.float64]
 #: A pose scoring at least this is taken as the object being present. Chosen on
 #: simulated heaps with benches/pose_accuracy.py, where the scores of right poses
 #: and of absent objects still overlap: any threshold trades one error for the other.
-DEFAULT_PRESENCE_THRESHOLD = 0.5
+DEFAULT_PRESENCE_THRESHOLD = 0.8
+#: A visible model point is explained by a scene point this close (m) with a
+#: normal within NORMAL_COS: tight, because a refined right pose lies within the
+#: sensor noise and sampling of the scene while a wrong one rarely does.
+EXPLAINED_DISTANCE = 0.002
+NORMAL_COS = 0.7
+#: Translation peaks kept per rotation are at least this many search voxels apart.
+TRANSLATION_PEAK_GAP = 3
+#: Of the candidates refined, this many are the best by quick fitness alone.
+QUICK_ONLY_REFINEMENTS = 2
 #: ICP iterations on every refined candidate (coarse model points), and on the
-#: FINE_REFINEMENTS best of them afterwards (fine model points).
+#: FINE_REFINEMENTS best of them by a score LENIENT_FACTOR times as tolerant.
 COARSE_ICP_ITERATIONS = 8
 FINE_ICP_ITERATIONS = 20
-FINE_REFINEMENTS = 2
+FINE_REFINEMENTS = 3
+LENIENT_FACTOR = 1.5
+#: Weight of the explained share of the whole model in the ranking (not in the
+#: score): enough to break ties, too small to outvote the visible evidence.
+TIE_BREAK_WEIGHT = 0.05
 
 
 @dataclass(frozen=True)
@@ -55,6 +74,15 @@ class PoseCandidate:
     """Phase-correlation peak height of the candidate's rotation (before refinement)."""
     rmse: float
     """Point-to-plane ICP residual of the refined pose (m)."""
+    explained_share: float = 0.0
+    """Share of all the model's points that the scene explains, seen or not."""
+
+    @property
+    def rank_key(self) -> float:
+        """What candidates are ranked by: the score, and between near-equal
+        scores the pose that explains more of the model overall (the visible
+        side alone can look the same under different poses)."""
+        return self.score + TIE_BREAK_WEIGHT * self.explained_share
 
 
 @dataclass(frozen=True)
@@ -79,8 +107,11 @@ class PoseEstimator:
     ``model`` is a :class:`PointCloud` in the object's own frame. ``bandwidth``
     is that of the SO(3) correlation, ``voxel_size`` the fine resolution (ICP,
     scoring); the translation search runs at ``search_voxel`` (default 2.5 x
-    ``voxel_size``) over ``rotation_candidates`` rotations, and ``refine`` of
-    them are refined by ICP.
+    ``voxel_size``) over ``rotation_candidates`` rotations, keeping
+    ``translation_peaks`` translations for each, and ``refine`` of the
+    candidates are refined by ICP. ``field_of_view_deg`` (horizontal, vertical)
+    is that of the cameras whose poses :meth:`estimate` is given (default: the
+    cell's depth camera).
     """
 
     def __init__(
@@ -93,6 +124,8 @@ class PoseEstimator:
         rotation_candidates: int = 250,
         min_separation_deg: float = 8.0,
         refine: int = 8,
+        translation_peaks: int = 2,
+        field_of_view_deg: tuple[float, float] | None = None,
         presence_threshold: float = DEFAULT_PRESENCE_THRESHOLD,
     ) -> None:
         if not isinstance(model, PointCloud):
@@ -106,17 +139,34 @@ class PoseEstimator:
                 f"the model spans {extent:.4f} m, less than two voxels of {voxel_size} m: "
                 "give a finer voxel_size or a larger model"
             )
-        if rotation_candidates < 1 or refine < 1:
-            raise OutOfRangeError("rotation_candidates and refine must be at least 1")
+        if rotation_candidates < 1 or refine < 1 or translation_peaks < 1:
+            raise OutOfRangeError(
+                "rotation_candidates, translation_peaks and refine must be at least 1"
+            )
         self.bandwidth = bandwidth
         self.voxel_size = float(voxel_size)
         self.search_voxel = float(search_voxel or 2.5 * voxel_size)
         self.rotation_candidates = rotation_candidates
         self.min_separation = np.radians(min_separation_deg)
         self.refine = refine
+        self.translation_peaks = translation_peaks
+        if field_of_view_deg is None:
+            camera = DepthCameraModel()
+            field_of_view_deg = camera.fov_x_deg, camera.fov_y_deg
+        fov = np.radians(np.asarray(field_of_view_deg, dtype=np.float64))
+        if fov.shape != (2,) or not (
+            np.isfinite(fov).all() and (0 < fov).all() and (fov < np.pi).all()
+        ):
+            raise OutOfRangeError(
+                "field_of_view_deg must be (horizontal, vertical) angles in (0, 180) degrees, "
+                f"got {field_of_view_deg}"
+            )
+        self._tan_half_fov = (float(np.tan(fov[0] / 2)), float(np.tan(fov[1] / 2)))
         self.presence_threshold = presence_threshold
         self._g_lm = sh_coefficients(egi(model.normals, bandwidth))
-        self._search_points, _, _ = voxel_downsample(model.points, self.search_voxel)
+        search_points, search_normals, _ = voxel_downsample(
+            model.points, self.search_voxel, normals=model.normals
+        )
         fine_points, fine_normals, _ = voxel_downsample(
             model.points, self.voxel_size, normals=model.normals
         )
@@ -124,6 +174,8 @@ class PoseEstimator:
             model.points, 1.5 * self.voxel_size, normals=model.normals
         )
         assert fine_normals is not None and coarse_normals is not None
+        assert search_normals is not None
+        self._search_points, self._search_normals = search_points, search_normals
         self._fine_points, self._fine_normals = fine_points, fine_normals
         self._coarse_points, self._coarse_normals = coarse_points, coarse_normals
         centre = model.points.mean(axis=0)
@@ -137,9 +189,12 @@ class PoseEstimator:
     ) -> PoseResult:
         """Poses of the model in ``scene`` (world frame), best first.
 
-        ``viewpoints`` are the positions (V, 3) of the cameras that saw the scene,
-        used to tell which side of the model should be visible; without them one
-        camera above the scene is assumed.
+        ``viewpoints`` tell which parts of the model the cameras could have
+        seen: the poses (V, 4, 4) ``T_world_camera`` of the cameras' optical
+        frames (z forward, x right, y down; their field of view is the
+        estimator's ``field_of_view_deg``), or only their positions (V, 3), then
+        with an unlimited field of view. Without them one camera above the scene
+        is assumed.
         """
         import time
 
@@ -151,7 +206,8 @@ class PoseEstimator:
             raise EmptyInputError(
                 f"the scene spans less than one search voxel ({self.search_voxel} m)"
             )
-        cameras = self._viewpoints(scene, viewpoints)
+        views = self._viewpoints(scene, viewpoints)
+        cameras = views[:, :3, 3] if views.ndim == 3 else views
         seconds: dict[str, float] = {}
         start = time.perf_counter()
         f_lm = sh_coefficients(egi(scene.normals, self.bandwidth))
@@ -165,49 +221,64 @@ class PoseEstimator:
         start = time.perf_counter()
         search_points, _, _ = voxel_downsample(scene.points, self.search_voxel)
         search = _core.TranslationSearch(search_points, self.search_voxel, self.radius)
-        translations, deltas = search.place(self._search_points, peaks.rotations)
+        which, translations, deltas = search.place_peaks(
+            self._search_points, peaks.rotations, self.translation_peaks, TRANSLATION_PEAK_GAP
+        )
+        placed = np.repeat(np.eye(4)[None], len(deltas), axis=0)
+        placed[:, :3, :3] = peaks.rotations[which]
+        placed[:, :3, 3] = translations
+        # The quick fitness runs against the scene at the search resolution: the
+        # same evidence, a tenth of the points.
+        coarse_scene, coarse_normals, _ = voxel_downsample(
+            scene.points, self.search_voxel, normals=scene.normals
+        )
+        assert coarse_normals is not None
+        # Without known cameras every side of the model may have been seen.
+        around = cameras if viewpoints is not None else self._all_around(scene)
+        quick = _core.SceneIndex(coarse_scene, coarse_normals).fitness_batch(
+            self._search_points, self._search_normals, placed, around, self.search_voxel, 0.5
+        )
+        by_both = np.argsort(-(quick * quick * deltas), kind="stable")
+        # The best few by fitness alone join in: delta_max favours clutter that
+        # happens to correlate, fitness alone favours the object's own shape.
+        by_fitness = np.argsort(-quick, kind="stable")[:QUICK_ONLY_REFINEMENTS]
+        keep = max(self.refine - QUICK_ONLY_REFINEMENTS, 1)
+        order = list(dict.fromkeys([*by_both[:keep], *by_fitness, *by_both[keep:]]))
+        order = order[: self.refine]
         seconds["translations"] = time.perf_counter() - start
-
-        order = np.argsort(-deltas, kind="stable")[: self.refine]
 
         start = time.perf_counter()
         index = _core.SceneIndex(scene.points, scene.normals)
         ranges = np.linalg.norm(scene.points[:, None, :] - cameras[None], axis=2).min(axis=1)
-        maps = DepthMaps(scene.points, cameras, 1.5 * self.voxel_size / float(np.median(ranges)))
-        # Coarse ICP on every kept candidate, then fine ICP on the best few.
-        coarse = []
+        maps = DepthMaps(
+            scene.points,
+            views,
+            1.5 * self.voxel_size / float(np.median(ranges)),
+            self._tan_half_fov,
+        )
+        coarse = self._coarse_points, self._coarse_normals
+        fine = self._fine_points, self._fine_normals
+        # Coarse ICP on every kept candidate, scored leniently (they are still a
+        # millimetre or two off); fine ICP on the best few; all scored strictly.
+        refined = []
         for k in order:
-            initial = np.eye(4)
-            initial[:3, :3] = peaks.rotations[k]
-            initial[:3, 3] = translations[k]
             T, rmse, _, _ = index.icp(
-                self._coarse_points,
-                self._coarse_normals,
-                initial,
-                COARSE_ICP_ITERATIONS,
-                2.0 * self.search_voxel,
-                True,
+                *coarse, placed[k], COARSE_ICP_ITERATIONS, 2.0 * self.search_voxel, True
             )
-            score = self._score(index, maps, T, cameras)
-            coarse.append((score, k, T))
-        coarse.sort(key=lambda item: -item[0])
+            lenient, _ = self._score(index, maps, T, coarse, LENIENT_FACTOR * EXPLAINED_DISTANCE)
+            refined.append((lenient, k, T, rmse))
+        refined.sort(key=lambda item: -item[0])
         candidates = []
-        for rank, (score, k, T) in enumerate(coarse):
-            rmse = float("nan")
+        for rank, (_, k, T, rmse) in enumerate(refined):
             if rank < FINE_REFINEMENTS:
                 T, rmse, _, _ = index.icp(
-                    self._fine_points,
-                    self._fine_normals,
-                    T,
-                    FINE_ICP_ITERATIONS,
-                    2.0 * self.voxel_size,
-                    True,
+                    *fine, T, FINE_ICP_ITERATIONS, 2.0 * self.voxel_size, True
                 )
-                score = self._score(index, maps, T, cameras)
+            score, share = self._score(index, maps, T, fine, EXPLAINED_DISTANCE)
             candidates.append(
-                PoseCandidate(np.asarray(T), float(score), float(deltas[k]), float(rmse))
+                PoseCandidate(np.asarray(T), score, float(deltas[k]), float(rmse), share)
             )
-        candidates.sort(key=lambda c: -c.score)
+        candidates.sort(key=lambda c: -c.rank_key)
         seconds["refinement"] = time.perf_counter() - start
         best = candidates[0]
         found = best.score >= self.presence_threshold
@@ -220,18 +291,30 @@ class PoseEstimator:
         return PoseResult(candidates[:top_k], found, self.presence_threshold, warning, seconds)
 
     def _score(
-        self, index: _core.SceneIndex, maps: DepthMaps, T: FloatArray, cameras: FloatArray
-    ) -> float:
-        # Explained share of the camera-facing surface, discounted by the share
-        # the cameras saw through (free space where the surface would be).
-        fitness, _, _ = index.fitness(
-            self._fine_points, self._fine_normals, T, cameras, 1.5 * self.voxel_size, 0.7
-        )
+        self,
+        index: _core.SceneIndex,
+        maps: DepthMaps,
+        T: FloatArray,
+        model: tuple[FloatArray, FloatArray],
+        distance: float,
+    ) -> tuple[float, float]:
+        # (score, explained share of all points). The score is the explained
+        # share of the points the cameras could have seen; an explained point
+        # counts as seen even where the depth maps say hidden.
+        points, normals = model
+        explained = index.explained(points, normals, T, distance, NORMAL_COS)
         R, t = T[:3, :3], T[:3, 3]
-        seen_through = maps.contradiction(
-            self._fine_points @ R.T + t, self._fine_normals @ R.T, 2.0 * self.voxel_size
-        )
-        return float(fitness) * (1.0 - seen_through)
+        visible = maps.visible(points @ R.T + t, normals @ R.T, 2.0 * self.voxel_size)
+        judged = int(np.count_nonzero(visible | explained))
+        hits = int(np.count_nonzero(explained))
+        return (hits / judged if judged else 0.0), hits / len(points)
+
+    @staticmethod
+    def _all_around(scene: PointCloud) -> FloatArray:
+        centre = scene.points.mean(axis=0)
+        reach = 10.0 * float(np.ptp(scene.points, axis=0).max())
+        around: FloatArray = centre + reach * np.vstack([np.eye(3), -np.eye(3)])
+        return around
 
     @staticmethod
     def _viewpoints(scene: PointCloud, viewpoints: ArrayLike | None) -> FloatArray:
@@ -240,11 +323,19 @@ class PoseEstimator:
         v = np.asarray(viewpoints, dtype=np.float64)
         if v.ndim == 1:
             v = v[None, :]
-        if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0 or not np.isfinite(v).all():
-            raise ShapeError(f"viewpoints must be finite (V, 3) positions, got shape {v.shape}")
+        if v.ndim == 2 and v.shape == (4, 4):
+            v = v[None]
+        poses = v.ndim == 3 and v.shape[1:] == (4, 4)
+        if not (poses or (v.ndim == 2 and v.shape[1] == 3)) or len(v) == 0:
+            raise ShapeError(
+                "viewpoints must be camera poses (V, 4, 4) or positions (V, 3), "
+                f"got shape {v.shape}"
+            )
+        if not np.isfinite(v).all():
+            raise NonFiniteError("viewpoints contain NaN or infinite values")
         return v
 
 
 def viewpoints_of(T_world_cameras: Sequence[FloatArray]) -> FloatArray:
-    """Camera positions from camera poses, for :meth:`PoseEstimator.estimate`."""
-    return np.array([np.asarray(T)[:3, 3] for T in T_world_cameras])
+    """Camera poses (V, 4, 4) as :meth:`PoseEstimator.estimate` takes them."""
+    return np.array([np.asarray(T, dtype=np.float64) for T in T_world_cameras])
