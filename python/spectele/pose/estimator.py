@@ -34,6 +34,7 @@ from ..errors import EmptyInputError, NonFiniteError, OutOfRangeError, ShapeErro
 from ..point_cloud import PointCloud
 from ..spectral import egi, rotation_peaks, sh_coefficients, so3_correlation
 from ..spectral._common import check_bandwidth
+from .regions import regional_candidates
 from .visibility import DepthMaps
 
 FloatArray = NDArray[np.float64]
@@ -47,6 +48,8 @@ DEFAULT_PRESENCE_THRESHOLD = 0.8
 #: sensor noise and sampling of the scene while a wrong one rarely does.
 EXPLAINED_DISTANCE = 0.002
 NORMAL_COS = 0.7
+#: The default search voxel lets the model's thinnest extent span this many.
+SEARCH_VOXELS_ACROSS = 5
 #: Translation peaks kept per rotation are at least this many search voxels apart.
 TRANSLATION_PEAK_GAP = 3
 #: Of the candidates refined, this many are the best by quick fitness alone.
@@ -106,12 +109,15 @@ class PoseEstimator:
 
     ``model`` is a :class:`PointCloud` in the object's own frame. ``bandwidth``
     is that of the SO(3) correlation, ``voxel_size`` the fine resolution (ICP,
-    scoring); the translation search runs at ``search_voxel`` (default 2.5 x
-    ``voxel_size``) over ``rotation_candidates`` rotations, keeping
-    ``translation_peaks`` translations for each, and ``refine`` of the
-    candidates are refined by ICP. ``field_of_view_deg`` (horizontal, vertical)
-    is that of the cameras whose poses :meth:`estimate` is given (default: the
-    cell's depth camera).
+    scoring). The translation search runs at ``search_voxel`` (default: a
+    fifth of the model's thinnest extent, within 1 to 2.5 x ``voxel_size``)
+    over ``rotation_candidates`` rotations of the whole-scene correlation,
+    keeping ``translation_peaks`` translations for each, and over
+    ``region_rotations`` rotations from each scene region the size of the
+    object (see :mod:`.regions`; 0 turns regions off); ``refine`` of the
+    candidates are refined by ICP. ``field_of_view_deg`` (horizontal,
+    vertical) is that of the cameras whose poses :meth:`estimate` is given
+    (default: the cell's depth camera).
     """
 
     def __init__(
@@ -121,10 +127,11 @@ class PoseEstimator:
         voxel_size: float = 0.004,
         *,
         search_voxel: float | None = None,
-        rotation_candidates: int = 250,
+        rotation_candidates: int = 120,
         min_separation_deg: float = 8.0,
         refine: int = 8,
-        translation_peaks: int = 2,
+        translation_peaks: int = 1,
+        region_rotations: int = 5,
         field_of_view_deg: tuple[float, float] | None = None,
         presence_threshold: float = DEFAULT_PRESENCE_THRESHOLD,
     ) -> None:
@@ -145,11 +152,14 @@ class PoseEstimator:
             )
         self.bandwidth = bandwidth
         self.voxel_size = float(voxel_size)
-        self.search_voxel = float(search_voxel or 2.5 * voxel_size)
+        self.search_voxel = float(search_voxel or self._search_voxel_for(model, voxel_size))
         self.rotation_candidates = rotation_candidates
         self.min_separation = np.radians(min_separation_deg)
         self.refine = refine
         self.translation_peaks = translation_peaks
+        if region_rotations < 0:
+            raise OutOfRangeError(f"region_rotations must be >= 0, got {region_rotations}")
+        self.region_rotations = region_rotations
         if field_of_view_deg is None:
             camera = DepthCameraModel()
             field_of_view_deg = camera.fov_x_deg, camera.fov_y_deg
@@ -227,6 +237,27 @@ class PoseEstimator:
         placed = np.repeat(np.eye(4)[None], len(deltas), axis=0)
         placed[:, :3, :3] = peaks.rotations[which]
         placed[:, :3, 3] = translations
+        # delta_max is relative to its grid: the whole scene's for the global
+        # candidates, a region's for the regional ones; each set is scaled to its best.
+        deltas = deltas / max(float(deltas.max()), 1e-12)
+        if self.region_rotations:
+            local, local_deltas = regional_candidates(
+                scene.points,
+                scene.normals,
+                self._g_lm,
+                self._search_points,
+                bandwidth=self.bandwidth,
+                radius=self.radius,
+                search_voxel=self.search_voxel,
+                rotations_per_region=self.region_rotations,
+                min_separation=self.min_separation,
+            )
+            if len(local_deltas):
+                placed = np.concatenate([placed, local])
+                deltas = np.concatenate([deltas, local_deltas / max(local_deltas.max(), 1e-12)])
+        seconds["translations"] = time.perf_counter() - start
+
+        start = time.perf_counter()
         # The quick fitness runs against the scene at the search resolution: the
         # same evidence, a tenth of the points.
         coarse_scene, coarse_normals, _ = voxel_downsample(
@@ -245,7 +276,7 @@ class PoseEstimator:
         keep = max(self.refine - QUICK_ONLY_REFINEMENTS, 1)
         order = list(dict.fromkeys([*by_both[:keep], *by_fitness, *by_both[keep:]]))
         order = order[: self.refine]
-        seconds["translations"] = time.perf_counter() - start
+        seconds["ranking"] = time.perf_counter() - start
 
         start = time.perf_counter()
         index = _core.SceneIndex(scene.points, scene.normals)
@@ -308,6 +339,15 @@ class PoseEstimator:
         judged = int(np.count_nonzero(visible | explained))
         hits = int(np.count_nonzero(explained))
         return (hits / judged if judged else 0.0), hits / len(points)
+
+    @staticmethod
+    def _search_voxel_for(model: PointCloud, voxel_size: float) -> float:
+        # Coarse enough to be fast, fine enough that the model's thinnest
+        # extent spans SEARCH_VOXELS_ACROSS voxels (a tuna can, a screwdriver).
+        centred = model.points - model.points.mean(axis=0)
+        axes = np.linalg.svd(centred, full_matrices=False)[2]
+        thinnest = float(np.ptp(centred @ axes.T, axis=0).min())
+        return float(np.clip(thinnest / SEARCH_VOXELS_ACROSS, voxel_size, 2.5 * voxel_size))
 
     @staticmethod
     def _all_around(scene: PointCloud) -> FloatArray:
