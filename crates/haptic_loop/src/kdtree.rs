@@ -1,0 +1,263 @@
+//! A static kd-tree over grasp positions for the k-nearest query of the
+//! re-ranking. Built once per grasp set; a query writes into a buffer the
+//! caller keeps, so the loop never allocates.
+//!
+//! Points are reordered so that every node covers a contiguous range; a node
+//! splits at the median of its widest axis until at most [`LEAF_SIZE`] points
+//! remain.
+
+use crate::error::{HapticError, Result};
+
+/// Most points in a leaf.
+pub const LEAF_SIZE: usize = 12;
+
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    start: u32,
+    end: u32,
+    /// 0, 1, 2 for a split along x, y, z; 3 for a leaf.
+    axis: u8,
+    split: f64,
+    left: u32,
+    right: u32,
+}
+
+/// A static kd-tree over `[f64; 3]` points.
+#[derive(Debug, Clone)]
+pub struct KdTree {
+    points: Vec<[f64; 3]>,
+    indices: Vec<u32>,
+    nodes: Vec<Node>,
+}
+
+/// A neighbour found by a query: index into the built slice, squared distance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Neighbour {
+    pub dist_sq: f64,
+    pub index: u32,
+}
+
+impl KdTree {
+    /// The tree over `points` (copied). Errors: empty, non-finite, or more than
+    /// `u32::MAX` points.
+    pub fn build(points: &[[f64; 3]]) -> Result<Self> {
+        if points.is_empty() {
+            return Err(HapticError::Empty {
+                what: "grasp positions",
+                min: 1,
+                unit: "point is",
+            });
+        }
+        if points.len() >= u32::MAX as usize {
+            return Err(HapticError::OutOfRange {
+                what: "number of points",
+                accepted: format!("fewer than {}", u32::MAX),
+                got: points.len().to_string(),
+            });
+        }
+        if let Some(i) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+            return Err(HapticError::NonFinite {
+                what: "grasp positions",
+                index: i,
+            });
+        }
+        let mut order: Vec<u32> = (0..points.len() as u32).collect();
+        let mut nodes = Vec::with_capacity(2 * points.len() / LEAF_SIZE + 1);
+        build_node(points, &mut order, 0, &mut nodes);
+        let reordered = order.iter().map(|&i| points[i as usize]).collect();
+        Ok(Self {
+            points: reordered,
+            indices: order,
+            nodes,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// The `k` nearest points to `query`, nearest first, written into `out`
+    /// (cleared first). Allocation-free once `out` has capacity `k`.
+    pub fn knn_into(&self, query: [f64; 3], k: usize, out: &mut Vec<Neighbour>) {
+        out.clear();
+        if k == 0 {
+            return;
+        }
+        let mut heap = MaxHeap { items: out, k };
+        self.search(0, &query, &mut heap);
+        // heap order -> ascending distance (in place)
+        let items = heap.items;
+        items.sort_unstable_by(|a, b| a.dist_sq.total_cmp(&b.dist_sq).then(a.index.cmp(&b.index)));
+    }
+
+    fn search(&self, node: usize, q: &[f64; 3], heap: &mut MaxHeap<'_>) {
+        let n = self.nodes[node];
+        if n.axis == 3 {
+            for j in n.start as usize..n.end as usize {
+                let p = &self.points[j];
+                let d = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+                heap.offer(Neighbour {
+                    dist_sq: d,
+                    index: self.indices[j],
+                });
+            }
+            return;
+        }
+        let diff = q[n.axis as usize] - n.split;
+        let (near, far) = if diff <= 0.0 {
+            (n.left, n.right)
+        } else {
+            (n.right, n.left)
+        };
+        self.search(near as usize, q, heap);
+        if diff * diff < heap.bound() {
+            self.search(far as usize, q, heap);
+        }
+    }
+}
+
+fn build_node(points: &[[f64; 3]], order: &mut [u32], start: usize, nodes: &mut Vec<Node>) -> u32 {
+    let id = nodes.len() as u32;
+    let end = start + order.len();
+    nodes.push(Node {
+        start: start as u32,
+        end: end as u32,
+        axis: 3,
+        split: 0.0,
+        left: 0,
+        right: 0,
+    });
+    if order.len() <= LEAF_SIZE {
+        return id;
+    }
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for &i in order.iter() {
+        for a in 0..3 {
+            lo[a] = lo[a].min(points[i as usize][a]);
+            hi[a] = hi[a].max(points[i as usize][a]);
+        }
+    }
+    let axis = (0..3)
+        .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
+        .unwrap_or(0);
+    let mid = order.len() / 2;
+    order.select_nth_unstable_by(mid, |&a, &b| {
+        points[a as usize][axis].total_cmp(&points[b as usize][axis])
+    });
+    let split = points[order[mid] as usize][axis];
+    let (left_part, right_part) = order.split_at_mut(mid);
+    let left = build_node(points, left_part, start, nodes);
+    let right = build_node(points, right_part, start + mid, nodes);
+    let node = &mut nodes[id as usize];
+    node.axis = axis as u8;
+    node.split = split;
+    node.left = left;
+    node.right = right;
+    id
+}
+
+/// A bounded max-heap on squared distance kept in the caller's vector.
+struct MaxHeap<'a> {
+    items: &'a mut Vec<Neighbour>,
+    k: usize,
+}
+
+impl MaxHeap<'_> {
+    fn bound(&self) -> f64 {
+        if self.items.len() < self.k {
+            f64::INFINITY
+        } else {
+            self.items[0].dist_sq
+        }
+    }
+
+    fn offer(&mut self, n: Neighbour) {
+        let items = &mut *self.items;
+        if items.len() < self.k {
+            items.push(n);
+            let mut i = items.len() - 1;
+            while i > 0 {
+                let parent = (i - 1) / 2;
+                if items[parent].dist_sq >= items[i].dist_sq {
+                    break;
+                }
+                items.swap(parent, i);
+                i = parent;
+            }
+        } else if n.dist_sq < items[0].dist_sq {
+            items[0] = n;
+            let len = items.len();
+            let mut i = 0;
+            loop {
+                let l = 2 * i + 1;
+                let r = l + 1;
+                let mut largest = i;
+                if l < len && items[l].dist_sq > items[largest].dist_sq {
+                    largest = l;
+                }
+                if r < len && items[r].dist_sq > items[largest].dist_sq {
+                    largest = r;
+                }
+                if largest == i {
+                    break;
+                }
+                items.swap(i, largest);
+                i = largest;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn knn_matches_brute_force() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let points: Vec<[f64; 3]> = (0..3000)
+            .map(|_| {
+                [
+                    rng.gen::<f64>(),
+                    rng.gen::<f64>() * 0.5,
+                    rng.gen::<f64>() * 0.1,
+                ]
+            })
+            .collect();
+        let tree = KdTree::build(&points).unwrap();
+        let mut out = Vec::with_capacity(50);
+        for _ in 0..20 {
+            let q = [rng.gen::<f64>(), rng.gen::<f64>(), rng.gen::<f64>()];
+            for k in [1, 7, 50] {
+                tree.knn_into(q, k, &mut out);
+                let mut brute: Vec<(f64, u32)> = points
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| {
+                        let d = (0..3).map(|a| (p[a] - q[a]).powi(2)).sum::<f64>();
+                        (d, i as u32)
+                    })
+                    .collect();
+                brute.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                let got: Vec<u32> = out.iter().map(|n| n.index).collect();
+                let want: Vec<u32> = brute[..k].iter().map(|b| b.1).collect();
+                assert_eq!(got, want);
+            }
+        }
+        tree.knn_into([0.0; 3], 5000, &mut out);
+        assert_eq!(out.len(), points.len());
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        assert!(KdTree::build(&[]).is_err());
+        assert!(KdTree::build(&[[0.0, f64::NAN, 0.0]]).is_err());
+    }
+}

@@ -1,0 +1,25 @@
+//! haptic_loop: the 1 kHz loop of spectele, the part that runs while the
+//! operator moves.
+//!
+//! - [`pose`]: poses, twists, wrenches and their conversions.
+//! - [`coupling`]: the bilateral spring-damper coupling (eq. teleop).
+//! - [`path`], [`guidance`]: the reference path and the guidance wrench (eq. traj_force).
+//! - [`hybrid`]: how the wrenches reach robot and device (eqs. teleop, teleop_2).
+//! - [`saturation`]: force, torque and velocity limits.
+//! - [`passivity`]: the time-domain passivity observer and controller.
+//! - [`kdtree`], [`rerank`]: the grasp set and its re-ranking (eqs. dq_error, re_ranking).
+//!
+//! Pure Rust; the Python layer lives in the `spectele_py` crate.
+
+pub mod coupling;
+pub mod error;
+pub mod guidance;
+pub mod hybrid;
+pub mod kdtree;
+pub mod passivity;
+pub mod path;
+pub mod pose;
+pub mod rerank;
+pub mod saturation;
+
+pub use error::{HapticError, Result};
