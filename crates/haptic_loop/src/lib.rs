@@ -8,12 +8,21 @@
 //! - [`saturation`]: force, torque and velocity limits.
 //! - [`passivity`]: the time-domain passivity observer and controller.
 //! - [`kdtree`], [`rerank`]: the grasp set and its re-ranking (eqs. dq_error, re_ranking).
+//! - [`workspace`]: device coordinates to the robot's world frame.
+//! - [`controller`]: one tick of all of the above as a function of plain data.
+//! - [`device`]: the `HapticDevice` and `Robot` traits; [`sim`]: simulated backends.
+//! - [`watchdog`]: the safe state on stale inputs; [`handoff`]: lock-free updates.
+//! - [`engine`]: one real-time tick (read, judge, control, command).
 //!
 //! Pure Rust; the Python layer lives in the `spectele_py` crate.
 
+pub mod controller;
 pub mod coupling;
+pub mod device;
+pub mod engine;
 pub mod error;
 pub mod guidance;
+pub mod handoff;
 pub mod hybrid;
 pub mod kdtree;
 pub mod passivity;
@@ -21,5 +30,8 @@ pub mod path;
 pub mod pose;
 pub mod rerank;
 pub mod saturation;
+pub mod sim;
+pub mod watchdog;
+pub mod workspace;
 
 pub use error::{HapticError, Result};
