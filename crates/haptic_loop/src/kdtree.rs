@@ -4,7 +4,11 @@
 //!
 //! Points are reordered so that every node covers a contiguous range; a node
 //! splits at the median of its widest axis until at most [`LEAF_SIZE`] points
-//! remain.
+//! remain. Each split keeps the largest coordinate of its left half and the
+//! smallest of its right half, and a query carries the squared distance from
+//! the query point to the current cell, so whole subtrees farther than the
+//! k-th neighbour found so far are skipped (this matters for query points
+//! outside the cloud, e.g. a hand approaching the heap from above).
 
 use crate::error::{HapticError, Result};
 
@@ -17,7 +21,10 @@ struct Node {
     end: u32,
     /// 0, 1, 2 for a split along x, y, z; 3 for a leaf.
     axis: u8,
-    split: f64,
+    /// Largest coordinate along `axis` in the left child.
+    left_max: f64,
+    /// Smallest coordinate along `axis` in the right child.
+    right_min: f64,
     left: u32,
     right: u32,
 }
@@ -28,13 +35,17 @@ pub struct KdTree {
     points: Vec<[f64; 3]>,
     indices: Vec<u32>,
     nodes: Vec<Node>,
+    lo: [f64; 3],
+    hi: [f64; 3],
 }
 
-/// A neighbour found by a query: index into the built slice, squared distance.
+/// A neighbour found by a query: index into the built slice, its slot in the
+/// tree's order (see [`KdTree::order`]), squared distance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Neighbour {
     pub dist_sq: f64,
     pub index: u32,
+    pub slot: u32,
 }
 
 impl KdTree {
@@ -64,16 +75,26 @@ impl KdTree {
         let mut order: Vec<u32> = (0..points.len() as u32).collect();
         let mut nodes = Vec::with_capacity(2 * points.len() / LEAF_SIZE + 1);
         build_node(points, &mut order, 0, &mut nodes);
-        let reordered = order.iter().map(|&i| points[i as usize]).collect();
+        let reordered: Vec<[f64; 3]> = order.iter().map(|&i| points[i as usize]).collect();
+        let (lo, hi) = bounds(&reordered);
         Ok(Self {
             points: reordered,
             indices: order,
             nodes,
+            lo,
+            hi,
         })
     }
 
     pub fn len(&self) -> usize {
         self.points.len()
+    }
+
+    /// `order()[slot]`: the index in the built slice of the point at `slot`.
+    /// Data stored in this order is read contiguously by queries (points of a
+    /// leaf are neighbours in memory).
+    pub fn order(&self) -> &[u32] {
+        &self.indices
     }
 
     pub fn is_empty(&self) -> bool {
@@ -83,18 +104,34 @@ impl KdTree {
     /// The `k` nearest points to `query`, nearest first, written into `out`
     /// (cleared first). Allocation-free once `out` has capacity `k`.
     pub fn knn_into(&self, query: [f64; 3], k: usize, out: &mut Vec<Neighbour>) {
+        self.knn_unordered_into(query, k, out);
+        out.sort_unstable_by(|a, b| a.dist_sq.total_cmp(&b.dist_sq).then(a.index.cmp(&b.index)));
+    }
+
+    /// The same `k` nearest points in no particular order.
+    pub fn knn_unordered_into(&self, query: [f64; 3], k: usize, out: &mut Vec<Neighbour>) {
         out.clear();
         if k == 0 {
             return;
         }
+        let mut offsets = [0.0; 3];
+        let mut cell_dist = 0.0;
+        for a in 0..3 {
+            offsets[a] = (self.lo[a] - query[a]).max(0.0) + (query[a] - self.hi[a]).max(0.0);
+            cell_dist += offsets[a] * offsets[a];
+        }
         let mut heap = MaxHeap { items: out, k };
-        self.search(0, &query, &mut heap);
-        // heap order -> ascending distance (in place)
-        let items = heap.items;
-        items.sort_unstable_by(|a, b| a.dist_sq.total_cmp(&b.dist_sq).then(a.index.cmp(&b.index)));
+        self.search(0, &query, cell_dist, &mut offsets, &mut heap);
     }
 
-    fn search(&self, node: usize, q: &[f64; 3], heap: &mut MaxHeap<'_>) {
+    fn search(
+        &self,
+        node: usize,
+        q: &[f64; 3],
+        cell_dist: f64,
+        offsets: &mut [f64; 3],
+        heap: &mut MaxHeap<'_>,
+    ) {
         let n = self.nodes[node];
         if n.axis == 3 {
             for j in n.start as usize..n.end as usize {
@@ -103,19 +140,27 @@ impl KdTree {
                 heap.offer(Neighbour {
                     dist_sq: d,
                     index: self.indices[j],
+                    slot: j as u32,
                 });
             }
             return;
         }
-        let diff = q[n.axis as usize] - n.split;
-        let (near, far) = if diff <= 0.0 {
-            (n.left, n.right)
+        let axis = n.axis as usize;
+        let x = q[axis];
+        // go first into the child on the query's side; the other child's cell
+        // is at least `gap` away along this axis
+        let (near, far, gap) = if (x - n.left_max) + (x - n.right_min) <= 0.0 {
+            (n.left, n.right, (n.right_min - x).max(0.0))
         } else {
-            (n.right, n.left)
+            (n.right, n.left, (x - n.left_max).max(0.0))
         };
-        self.search(near as usize, q, heap);
-        if diff * diff < heap.bound() {
-            self.search(far as usize, q, heap);
+        self.search(near as usize, q, cell_dist, offsets, heap);
+        let old = offsets[axis];
+        let far_dist = cell_dist - old * old + gap * gap;
+        if far_dist < heap.bound() {
+            offsets[axis] = gap;
+            self.search(far as usize, q, far_dist, offsets, heap);
+            offsets[axis] = old;
         }
     }
 }
@@ -127,7 +172,8 @@ fn build_node(points: &[[f64; 3]], order: &mut [u32], start: usize, nodes: &mut 
         start: start as u32,
         end: end as u32,
         axis: 3,
-        split: 0.0,
+        left_max: 0.0,
+        right_min: 0.0,
         left: 0,
         right: 0,
     });
@@ -149,16 +195,34 @@ fn build_node(points: &[[f64; 3]], order: &mut [u32], start: usize, nodes: &mut 
     order.select_nth_unstable_by(mid, |&a, &b| {
         points[a as usize][axis].total_cmp(&points[b as usize][axis])
     });
-    let split = points[order[mid] as usize][axis];
     let (left_part, right_part) = order.split_at_mut(mid);
+    let coord = |i: &u32| points[*i as usize][axis];
+    let left_max = left_part
+        .iter()
+        .map(coord)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let right_min = right_part.iter().map(coord).fold(f64::INFINITY, f64::min);
     let left = build_node(points, left_part, start, nodes);
     let right = build_node(points, right_part, start + mid, nodes);
     let node = &mut nodes[id as usize];
     node.axis = axis as u8;
-    node.split = split;
+    node.left_max = left_max;
+    node.right_min = right_min;
     node.left = left;
     node.right = right;
     id
+}
+
+fn bounds(points: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    (lo, hi)
 }
 
 /// A bounded max-heap on squared distance kept in the caller's vector.
@@ -234,7 +298,11 @@ mod tests {
         let tree = KdTree::build(&points).unwrap();
         let mut out = Vec::with_capacity(50);
         for _ in 0..20 {
-            let q = [rng.gen::<f64>(), rng.gen::<f64>(), rng.gen::<f64>()];
+            let q = [
+                rng.gen::<f64>() * 3.0 - 1.0,
+                rng.gen::<f64>(),
+                rng.gen::<f64>() * 2.0,
+            ];
             for k in [1, 7, 50] {
                 tree.knn_into(q, k, &mut out);
                 let mut brute: Vec<(f64, u32)> = points

@@ -24,12 +24,21 @@ use crate::kdtree::{KdTree, Neighbour};
 /// Below this `|sin(theta / 2)|` the rotation axis is treated as undefined.
 const AXIS_EPS: f64 = 1e-12;
 
+/// What the re-ranking reads of one grasp, in one cache line.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Entry {
+    /// Conjugate of the grasp rotation, `r_gi^*`.
+    inverse_rotation: UnitQuaternion<f64>,
+    position: Vector3<f64>,
+    score: f64,
+}
+
 /// A set of grasps `T_world_tcp` with their scores, indexed by position.
 #[derive(Debug, Clone)]
 pub struct GraspSet {
-    positions: Vec<Vector3<f64>>,
-    /// Conjugates of the grasp rotations, `r_gi^*`.
-    inverse_rotations: Vec<UnitQuaternion<f64>>,
+    /// In the kd-tree's slot order, so that neighbours are close in memory.
+    entries: Vec<Entry>,
     scores: Vec<f64>,
     tree: KdTree,
 }
@@ -59,9 +68,20 @@ impl GraspSet {
             })
             .collect();
         let tree = KdTree::build(&points)?;
+        let entries = tree
+            .order()
+            .iter()
+            .map(|&i| {
+                let p = &poses[i as usize];
+                Entry {
+                    inverse_rotation: p.rotation.inverse(),
+                    position: p.translation.vector,
+                    score: scores[i as usize],
+                }
+            })
+            .collect();
         Ok(Self {
-            positions: poses.iter().map(|p| p.translation.vector).collect(),
-            inverse_rotations: poses.iter().map(|p| p.rotation.inverse()).collect(),
+            entries,
             scores: scores.to_vec(),
             tree,
         })
@@ -160,12 +180,12 @@ impl Reranker {
         let h = hand.translation.vector;
         grasps
             .tree
-            .knn_into([h.x, h.y, h.z], self.k, &mut self.neighbours);
+            .knn_unordered_into([h.x, h.y, h.z], self.k, &mut self.neighbours);
         self.errors.clear();
         let mut max_t: f64 = 0.0;
         for n in &self.neighbours {
-            let i = n.index as usize;
-            let e = dq_error(&grasps.inverse_rotations[i], &grasps.positions[i], hand);
+            let g = &grasps.entries[n.slot as usize];
+            let e = dq_error(&g.inverse_rotation, &g.position, hand);
             max_t = max_t.max(e.translation_norm);
             self.errors.push(e);
         }
@@ -179,13 +199,14 @@ impl Reranker {
             hi = hi.max(d);
             self.ranked.push(RankedGrasp {
                 index: n.index as usize,
-                score: 0.0,
+                // r_i for now, r_i' below
+                score: grasps.entries[n.slot as usize].score,
                 distance: d,
             });
         }
         let span = hi - lo;
         for g in &mut self.ranked {
-            let r = grasps.scores[g.index];
+            let r = g.score;
             g.score = if span > 0.0 {
                 (hi - g.distance) / span * r
             } else {
