@@ -13,6 +13,7 @@
 //! - [`device`]: the `HapticDevice` and `Robot` traits; [`sim`]: simulated backends.
 //! - [`watchdog`]: the safe state on stale inputs; [`handoff`]: lock-free updates.
 //! - [`engine`]: one real-time tick (read, judge, control, command).
+//! - [`protocol`]: the binary messages of the UDP backends ([`udp`]).
 //!
 //! Pure Rust; the Python layer lives in the `spectele_py` crate.
 
@@ -28,9 +29,11 @@ pub mod kdtree;
 pub mod passivity;
 pub mod path;
 pub mod pose;
+pub mod protocol;
 pub mod rerank;
 pub mod saturation;
 pub mod sim;
+pub mod udp;
 pub mod watchdog;
 pub mod workspace;
 
