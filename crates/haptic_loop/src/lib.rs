@@ -13,7 +13,8 @@
 //! - [`device`]: the `HapticDevice` and `Robot` traits; [`sim`]: simulated backends.
 //! - [`watchdog`]: the safe state on stale inputs; [`handoff`]: lock-free updates.
 //! - [`engine`]: one real-time tick (read, judge, control, command).
-//! - [`protocol`]: the binary messages of the UDP backends ([`udp`]).
+//! - [`protocol`]: the binary messages of the UDP backends ([`udp`]);
+//!   [`shm`]: the shared-memory backends (versioned layout, seqlocks).
 //!
 //! Pure Rust; the Python layer lives in the `spectele_py` crate.
 
@@ -32,6 +33,7 @@ pub mod pose;
 pub mod protocol;
 pub mod rerank;
 pub mod saturation;
+pub mod shm;
 pub mod sim;
 pub mod udp;
 pub mod watchdog;
