@@ -450,6 +450,10 @@ mod tests {
                 while !stop.load(Ordering::Relaxed) {
                     k += 1;
                     writer.write(ROBOT_STATE, k, &[k as f64; 56]);
+                    // leave the slot alone for a moment, as a 1 kHz writer does for long
+                    for _ in 0..(k % 64) {
+                        std::hint::spin_loop();
+                    }
                 }
             })
         };
