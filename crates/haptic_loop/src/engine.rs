@@ -78,6 +78,19 @@ impl Engine {
         self.path.as_deref().and_then(|p| p.as_ref())
     }
 
+    /// Commands the safe state (zero device force, robot holding its last
+    /// known pose), e.g. when the loop stops.
+    pub fn command_safe_state(
+        &mut self,
+        now_ns: u64,
+        device: &mut dyn HapticDevice,
+        robot: &mut dyn Robot,
+    ) {
+        let hold = *self.hold.get_or_insert(self.last_robot_pose);
+        device.command(&Wrench::ZERO, now_ns);
+        robot.command(&RobotCommand::HoldPose(hold), now_ns);
+    }
+
     /// One tick at `now_ns` (see the module documentation).
     pub fn tick(
         &mut self,

@@ -15,6 +15,8 @@
 //! - [`engine`]: one real-time tick (read, judge, control, command).
 //! - [`protocol`]: the binary messages of the UDP backends ([`udp`]);
 //!   [`shm`]: the shared-memory backends (versioned layout, seqlocks).
+//! - [`scheduler`]: the absolute-time periodic clock and real-time set-up;
+//!   [`stats`]: per-tick statistics readable live; [`runner`]: the loop on its own thread.
 //!
 //! Pure Rust; the Python layer lives in the `spectele_py` crate.
 
@@ -32,9 +34,12 @@ pub mod path;
 pub mod pose;
 pub mod protocol;
 pub mod rerank;
+pub mod runner;
 pub mod saturation;
+pub mod scheduler;
 pub mod shm;
 pub mod sim;
+pub mod stats;
 pub mod udp;
 pub mod watchdog;
 pub mod workspace;
