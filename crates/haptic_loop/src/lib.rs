@@ -17,14 +17,17 @@
 //!   [`shm`]: the shared-memory backends (versioned layout, seqlocks).
 //! - [`scheduler`]: the absolute-time periodic clock and real-time set-up;
 //!   [`stats`]: per-tick statistics readable live; [`runner`]: the loop on its own thread.
+//! - [`config`], [`files`]: the binary's TOML configuration, grasp and path files.
 //!
 //! Pure Rust; the Python layer lives in the `spectele_py` crate.
 
+pub mod config;
 pub mod controller;
 pub mod coupling;
 pub mod device;
 pub mod engine;
 pub mod error;
+pub mod files;
 pub mod guidance;
 pub mod handoff;
 pub mod hybrid;

@@ -100,7 +100,7 @@ impl Histogram {
     }
 
     pub fn quantiles(&self) -> Quantiles {
-        let us = |ns: u64| ns as f64 * 1e-3;
+        let us = |ns: u64| ns as f64 / 1000.0;
         Quantiles {
             p50: us(self.quantile_ns(0.5)),
             p99: us(self.quantile_ns(0.99)),
@@ -181,7 +181,7 @@ impl LoopStats {
     /// A summary of what was counted so far.
     pub fn summary(&self, period_ns: u64, rt: &crate::scheduler::RealtimeStatus) -> Summary {
         Summary {
-            period_us: period_ns as f64 * 1e-3,
+            period_us: period_ns as f64 / 1000.0,
             ticks: self.ticks.load(Ordering::Relaxed),
             overruns: self.overruns.load(Ordering::Relaxed),
             wake_latency_us: self.wake_latency.quantiles(),
