@@ -227,7 +227,7 @@ impl Config {
     pub fn controller(&self) -> Result<ControllerConfig> {
         let q = self.workspace.quaternion_wxyz;
         let quat = Quaternion::new(q[0], q[1], q[2], q[3]);
-        if !((quat.norm() - 1.0).abs() < 1e-6) {
+        if quat.norm().is_nan() || (quat.norm() - 1.0).abs() >= 1e-6 {
             return Err(HapticError::OutOfRange {
                 what: "workspace.quaternion_wxyz",
                 accepted: "a unit quaternion (w, x, y, z)".into(),

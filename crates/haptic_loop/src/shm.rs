@@ -211,7 +211,7 @@ impl Drop for SharedRegion {
 fn pose_from(v: &[f64]) -> Option<Isometry3<f64>> {
     let q = Quaternion::new(v[3], v[4], v[5], v[6]);
     let n = q.norm();
-    if !(n - 1.0).abs().lt(&1e-3) || v[..7].iter().any(|x| !x.is_finite()) {
+    if v[..7].iter().any(|x| !x.is_finite()) || (n - 1.0).abs() >= 1e-3 {
         return None;
     }
     Some(Isometry3::from_parts(
