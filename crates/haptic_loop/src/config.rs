@@ -15,6 +15,7 @@
 //! grasps = "grasps.json"  # re-read when it changes (see `files`)
 //! path = "path.json"
 //! log = "haptic.log"      # summary written here at exit
+//! sim_start = [0.6, 0.0, 0.45]   # where simulated device and robot start
 //!
 //! [coupling]              # K_p, K_d of eq. teleop (a table needs all four)
 //! kp_linear = 400.0
@@ -56,13 +57,19 @@ use std::path::PathBuf;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use serde::Deserialize;
 
-use crate::controller::ControllerConfig;
+use crate::controller::{Controller, ControllerConfig};
 use crate::coupling::SpringDamper;
 use crate::device::CommandMode;
+use crate::device::{HapticDevice, Robot};
+use crate::engine::Engine;
 use crate::error::{HapticError, Result};
 use crate::runner::LoopSettings;
 use crate::saturation::Limits;
 use crate::scheduler::RealtimeRequest;
+use crate::shm::{SharedRegion, ShmDevice, ShmRobot};
+use crate::sim::{Operator, SimDevice, SimRobot};
+use crate::udp::{UdpDevice, UdpRobot};
+use crate::watchdog::Watchdog;
 use crate::workspace::Workspace;
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -81,6 +88,7 @@ pub struct Config {
     pub grasps: Option<PathBuf>,
     pub path: Option<PathBuf>,
     pub log: Option<PathBuf>,
+    pub sim_start: [f64; 3],
     pub coupling: Gains,
     pub guidance_gains: Gains,
     pub limits: LimitsToml,
@@ -192,6 +200,7 @@ impl Default for Config {
             grasps: None,
             path: None,
             log: None,
+            sim_start: [0.6, 0.0, 0.45],
             coupling: c.coupling.into(),
             guidance_gains: c.guidance.into(),
             limits: LimitsToml {
@@ -211,6 +220,11 @@ impl Config {
     /// Parses a configuration (unknown keys are errors that name them).
     pub fn from_toml(text: &str) -> Result<Self> {
         toml::from_str(text).map_err(|e| HapticError::Config(e.to_string()))
+    }
+
+    /// The same configuration as a JSON object (the Python layer's form).
+    pub fn from_json(text: &str) -> Result<Self> {
+        serde_json::from_str(text).map_err(|e| HapticError::Config(e.to_string()))
     }
 
     pub fn period_ns(&self) -> Result<u64> {
@@ -288,6 +302,71 @@ impl Config {
     }
 }
 
+impl Config {
+    /// The engine (controller and watchdog) and loop settings this configures.
+    pub fn engine(&self) -> Result<(Engine, LoopSettings)> {
+        let settings = self.settings()?;
+        let controller = Controller::new(self.controller()?)?;
+        let watchdog = Watchdog::new(settings.period_ns, self.stale_periods, self.rearm_ticks)?;
+        let engine = Engine::standalone(controller, watchdog)?;
+        engine
+            .inputs()
+            .guidance
+            .store(self.guidance, std::sync::atomic::Ordering::Relaxed);
+        Ok((engine, settings))
+    }
+
+    /// Where the simulated device and robot start: `sim_start`, gripper pointing down.
+    pub fn sim_start_pose(&self) -> Isometry3<f64> {
+        let t = self.sim_start;
+        Isometry3::new(
+            nalgebra::Vector3::new(t[0], t[1], t[2]),
+            nalgebra::Vector3::new(std::f64::consts::PI, 0.0, 0.0),
+        )
+    }
+
+    /// The device backend. The simulated one is held by an operator model
+    /// moving the handle on a slow circle around `start`.
+    pub fn device_backend(&self, start: Isometry3<f64>) -> Result<Box<dyn HapticDevice>> {
+        let b = &self.device;
+        Ok(match b.backend {
+            BackendKind::Sim => Box::new(SimDevice::new(
+                start,
+                Operator::Circle {
+                    centre: start,
+                    amplitude: nalgebra::Vector3::new(0.05, 0.05, 0.02),
+                    frequency: 0.25,
+                },
+            )),
+            BackendKind::Udp => {
+                let (bind, peer) = b.udp_addresses("device")?;
+                Box::new(UdpDevice::new(bind, peer)?)
+            }
+            BackendKind::Shm => Box::new(ShmDevice::new(SharedRegion::open(&b.shm_path())?)),
+        })
+    }
+
+    /// The robot backend.
+    pub fn robot_backend(&self, start: Isometry3<f64>) -> Result<Box<dyn Robot>> {
+        let b = &self.robot;
+        Ok(match b.backend {
+            BackendKind::Sim => {
+                let mut r = SimRobot::new(start);
+                r.mode = b.command_mode();
+                Box::new(r)
+            }
+            BackendKind::Udp => {
+                let (bind, peer) = b.udp_addresses("robot")?;
+                Box::new(UdpRobot::new(bind, peer, b.command_mode())?)
+            }
+            BackendKind::Shm => Box::new(ShmRobot::new(
+                SharedRegion::open(&b.shm_path())?,
+                b.command_mode(),
+            )),
+        })
+    }
+}
+
 impl Backend {
     pub fn command_mode(&self) -> CommandMode {
         match self.mode {
@@ -350,5 +429,8 @@ mod tests {
         let c = Config::from_toml("[device]\nbackend = \"udp\"").unwrap();
         assert!(c.device.udp_addresses("device").is_err());
         assert_eq!(Config::from_toml("").unwrap(), Config::default());
+        let j = Config::from_json(r#"{"period_us": 500, "device": {"backend": "shm"}}"#).unwrap();
+        assert_eq!((j.period_us, j.device.backend), (500.0, BackendKind::Shm));
+        assert!(Config::from_json(r#"{"bogus": 1}"#).is_err());
     }
 }

@@ -13,19 +13,14 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use haptic_loop::config::{Backend, BackendKind, Config};
-use haptic_loop::controller::Controller;
-use haptic_loop::device::{HapticDevice, Robot};
-use haptic_loop::engine::{Engine, Inputs};
+use haptic_loop::config::{BackendKind, Config};
+use haptic_loop::engine::Inputs;
 use haptic_loop::files::{read_grasps, read_path, FileWatch};
 use haptic_loop::path::ReferencePath;
 use haptic_loop::rerank::GraspSet;
 use haptic_loop::runner::RunningLoop;
-use haptic_loop::shm::{SharedRegion, ShmDevice, ShmRobot};
-use haptic_loop::sim::{Operator, SimDevice, SimRobot};
 use haptic_loop::stats::{Quantiles, Summary};
-use haptic_loop::udp::{UdpDevice, UdpRobot};
-use haptic_loop::watchdog::{Stale, Watchdog};
+use haptic_loop::watchdog::Stale;
 use haptic_loop::{HapticError, Result};
 use nalgebra::{Isometry3, Vector3};
 
@@ -139,42 +134,6 @@ fn builtin_scene() -> Result<(GraspSet, ReferencePath, Isometry3<f64>)> {
     Ok((GraspSet::new(&poses, &scores)?, path, start))
 }
 
-fn device_backend(b: &Backend, start: Isometry3<f64>) -> Result<Box<dyn HapticDevice>> {
-    Ok(match b.backend {
-        BackendKind::Sim => Box::new(SimDevice::new(
-            start,
-            Operator::Circle {
-                centre: start,
-                amplitude: Vector3::new(0.05, 0.05, 0.02),
-                frequency: 0.25,
-            },
-        )),
-        BackendKind::Udp => {
-            let (bind, peer) = b.udp_addresses("device")?;
-            Box::new(UdpDevice::new(bind, peer)?)
-        }
-        BackendKind::Shm => Box::new(ShmDevice::new(SharedRegion::open(&b.shm_path())?)),
-    })
-}
-
-fn robot_backend(b: &Backend, start: Isometry3<f64>) -> Result<Box<dyn Robot>> {
-    Ok(match b.backend {
-        BackendKind::Sim => {
-            let mut r = SimRobot::new(start);
-            r.mode = b.command_mode();
-            Box::new(r)
-        }
-        BackendKind::Udp => {
-            let (bind, peer) = b.udp_addresses("robot")?;
-            Box::new(UdpRobot::new(bind, peer, b.command_mode())?)
-        }
-        BackendKind::Shm => Box::new(ShmRobot::new(
-            SharedRegion::open(&b.shm_path())?,
-            b.command_mode(),
-        )),
-    })
-}
-
 fn q(q: &Quantiles) -> String {
     format!(
         "p50 {:.1} p99 {:.1} p99.9 {:.1} max {:.1} us",
@@ -230,20 +189,16 @@ fn run(args: &Args) -> Result<()> {
         )?,
         None => Config::default(),
     };
-    let mut settings = config.settings()?;
+    let (engine, mut settings) = config.engine()?;
     // --duration: exactly that many periods of ticks (and a wall-clock guard)
     settings.max_ticks = args
         .duration
         .map(|d| ((d * 1e9) / settings.period_ns as f64).ceil().max(1.0) as u64);
-    let controller = Controller::new(config.controller()?)?;
-    let watchdog = Watchdog::new(settings.period_ns, config.stale_periods, config.rearm_ticks)?;
-    let engine = Engine::standalone(controller, watchdog)?;
     let inputs: std::sync::Arc<Inputs> = engine.inputs().clone();
-    inputs.guidance.store(config.guidance, Ordering::Relaxed);
 
     let all_sim =
         config.device.backend == BackendKind::Sim && config.robot.backend == BackendKind::Sim;
-    let mut start = Isometry3::translation(0.6, 0.0, 0.45);
+    let mut start = config.sim_start_pose();
     if all_sim && config.grasps.is_none() && config.path.is_none() {
         let (grasps, path, s) = builtin_scene()?;
         eprintln!(
@@ -262,8 +217,8 @@ fn run(args: &Args) -> Result<()> {
     });
     reload(&mut path_watch, "path", read_path, |v| inputs.path.post(v));
 
-    let device = device_backend(&config.device, start)?;
-    let robot = robot_backend(&config.robot, start)?;
+    let device = config.device_backend(start)?;
+    let robot = config.robot_backend(start)?;
     // SAFETY: installing an async-signal-safe handler (one atomic store).
     unsafe {
         libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
