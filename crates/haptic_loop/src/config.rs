@@ -305,10 +305,18 @@ impl Config {
 impl Config {
     /// The engine (controller and watchdog) and loop settings this configures.
     pub fn engine(&self) -> Result<(Engine, LoopSettings)> {
+        self.engine_with(std::sync::Arc::new(crate::engine::Inputs::default()))
+    }
+
+    /// The same, taking updates from `inputs`.
+    pub fn engine_with(
+        &self,
+        inputs: std::sync::Arc<crate::engine::Inputs>,
+    ) -> Result<(Engine, LoopSettings)> {
         let settings = self.settings()?;
         let controller = Controller::new(self.controller()?)?;
         let watchdog = Watchdog::new(settings.period_ns, self.stale_periods, self.rearm_ticks)?;
-        let engine = Engine::standalone(controller, watchdog)?;
+        let engine = Engine::new(controller, watchdog, inputs);
         engine
             .inputs()
             .guidance

@@ -20,8 +20,9 @@ use crate::watchdog::{Verdict, Watchdog};
 /// What ordinary threads may change while the loop runs.
 #[derive(Default)]
 pub struct Inputs {
-    /// `None` inside clears the grasp set.
-    pub grasps: Mailbox<Option<GraspSet>>,
+    /// `None` inside clears the grasp set. Shared, so that the poster may
+    /// keep it; the loop's reference is always released on the poster's side.
+    pub grasps: Mailbox<Option<Arc<GraspSet>>>,
     /// `None` inside clears the path.
     pub path: Mailbox<Option<ReferencePath>>,
     pub guidance: AtomicBool,
@@ -32,7 +33,7 @@ pub struct Engine {
     pub controller: Controller,
     pub watchdog: Watchdog,
     inputs: Arc<Inputs>,
-    grasps: Option<Box<Option<GraspSet>>>,
+    grasps: Option<Box<Option<Arc<GraspSet>>>>,
     path: Option<Box<Option<ReferencePath>>>,
     hold: Option<Isometry3<f64>>,
     last_robot_pose: Isometry3<f64>,
@@ -71,7 +72,7 @@ impl Engine {
     }
 
     pub fn grasps(&self) -> Option<&GraspSet> {
-        self.grasps.as_deref().and_then(|g| g.as_ref())
+        self.grasps.as_deref().and_then(|g| g.as_deref())
     }
 
     pub fn path(&self) -> Option<&ReferencePath> {
@@ -119,7 +120,7 @@ impl Engine {
                 if self.hold.take().is_some() {
                     self.controller.reset();
                 }
-                let grasps = self.grasps.as_deref().and_then(|g| g.as_ref());
+                let grasps = self.grasps.as_deref().and_then(|g| g.as_deref());
                 let path = self.path.as_deref().and_then(|p| p.as_ref());
                 let out = self.controller.step(&d, &r, grasps, path);
                 device.command(&out.device_wrench, now_ns);

@@ -177,6 +177,13 @@ pub struct Summary {
     pub warnings: Vec<String>,
 }
 
+impl Summary {
+    /// The summary as a JSON object (as `--stats-json` writes it).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|_| "{}".into())
+    }
+}
+
 impl LoopStats {
     /// A summary of what was counted so far.
     pub fn summary(&self, period_ns: u64, rt: &crate::scheduler::RealtimeStatus) -> Summary {

@@ -38,9 +38,9 @@ fn runs_the_requested_ticks_takes_updates_and_reports() {
     let poses: Vec<Isometry3<f64>> = (0..50)
         .map(|i| Isometry3::translation(0.1 + 0.002 * i as f64, 0.0, 0.2))
         .collect();
-    lp.inputs()
-        .grasps
-        .post(Some(GraspSet::new(&poses, &vec![1.0; 50]).unwrap()));
+    lp.inputs().grasps.post(Some(std::sync::Arc::new(
+        GraspSet::new(&poses, &vec![1.0; 50]).unwrap(),
+    )));
     lp.inputs().path.post(Some(
         ReferencePath::new(&[
             Isometry3::translation(0.1, 0.0, 0.2),

@@ -62,3 +62,48 @@ where
         }
     }
 }
+
+/// Name of the `spectele.errors` class for a haptic-loop error.
+fn haptic_class_name(error: &haptic_loop::HapticError) -> &'static str {
+    use haptic_loop::HapticError as E;
+    match error {
+        E::ShapeMismatch { .. } => "ShapeError",
+        E::NonFinite { .. } => "NonFiniteError",
+        E::Empty { .. } => "EmptyInputError",
+        E::OutOfRange { .. } => "OutOfRangeError",
+        E::NotRigid { .. } => "NotRigidError",
+        E::Config(_) => "ConfigError",
+        E::Io { .. } => "DeviceError",
+        E::State(_) => "LoopStateError",
+    }
+}
+
+/// A Python exception of the class that matches a haptic-loop `error`.
+pub fn haptic_to_py_err(py: Python<'_>, error: haptic_loop::HapticError) -> PyErr {
+    raise(py, haptic_class_name(&error), error.to_string())
+}
+
+/// [`run_released`] for work of the haptic loop.
+pub fn run_released_haptic<T, F>(py: Python<'_>, work: F) -> PyResult<T>
+where
+    F: FnOnce() -> haptic_loop::Result<T> + Send,
+    T: Send,
+{
+    let outcome = py.allow_threads(|| catch_unwind(AssertUnwindSafe(work)));
+    match outcome {
+        Ok(Ok(value)) => Ok(value),
+        Ok(Err(error)) => Err(haptic_to_py_err(py, error)),
+        Err(panic) => {
+            let detail = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(raise(
+                py,
+                "SpecteleError",
+                format!("internal error in spectele's haptic loop: {detail}"),
+            ))
+        }
+    }
+}

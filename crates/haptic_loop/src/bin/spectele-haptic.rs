@@ -206,14 +206,14 @@ fn run(args: &Args) -> Result<()> {
             grasps.len(),
             path.length()
         );
-        inputs.grasps.post(Some(grasps));
+        inputs.grasps.post(Some(std::sync::Arc::new(grasps)));
         inputs.path.post(Some(path));
         start = s;
     }
     let mut grasp_watch = config.grasps.as_ref().map(FileWatch::new);
     let mut path_watch = config.path.as_ref().map(FileWatch::new);
     reload(&mut grasp_watch, "grasps", read_grasps, |v| {
-        inputs.grasps.post(v)
+        inputs.grasps.post(v.map(std::sync::Arc::new))
     });
     reload(&mut path_watch, "path", read_path, |v| inputs.path.post(v));
 
@@ -260,7 +260,7 @@ fn run(args: &Args) -> Result<()> {
         if last_reload.elapsed() >= Duration::from_millis(250) {
             last_reload = Instant::now();
             reload(&mut grasp_watch, "grasps", read_grasps, |v| {
-                inputs.grasps.post(v)
+                inputs.grasps.post(v.map(std::sync::Arc::new))
             });
             reload(&mut path_watch, "path", read_path, |v| inputs.path.post(v));
             inputs.grasps.collect();
@@ -300,9 +300,7 @@ fn run(args: &Args) -> Result<()> {
             .map_err(|e| HapticError::io(format!("writing {}", path.display()), &e))?;
     }
     if let Some(path) = &args.stats_json {
-        let json = serde_json::to_string_pretty(&summary)
-            .map_err(|e| HapticError::State(format!("statistics as JSON: {e}")))?;
-        std::fs::write(path, json + "\n")
+        std::fs::write(path, summary.to_json() + "\n")
             .map_err(|e| HapticError::io(format!("writing {}", path.display()), &e))?;
     }
     Ok(())
