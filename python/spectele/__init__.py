@@ -2,13 +2,16 @@
 object out of a heap (spectral pose estimation, SpectGRASP grasps,
 dual-quaternion re-ranking and haptic guidance).
 
-The spectral core is :mod:`spectele.spectral`; errors are in :mod:`spectele.errors`.
+The spectral core is :mod:`spectele.spectral`; the haptic loop is
+:mod:`spectele.haptic` (``st.rerank`` re-ranks grasps for a hand pose);
+errors are in :mod:`spectele.errors`.
 """
 
 from __future__ import annotations
 
-from . import errors, spectral
+from . import errors, haptic, spectral
 from .errors import SpecteleError
+from .haptic import rerank
 from .point_cloud import PointCloud
 from .pose import PoseCandidate, PoseEstimator, PoseResult, segment_object
 
@@ -22,6 +25,8 @@ __all__ = [
     "SpecteleError",
     "__version__",
     "errors",
+    "haptic",
+    "rerank",
     "segment_object",
     "spectral",
 ]

@@ -52,13 +52,33 @@ class MissingFileError(SpecteleError, FileNotFoundError):
     """A file to read that does not exist."""
 
 
+class NotRigidError(SpecteleError, ValueError):
+    """A 4x4 matrix that is not a rigid transform (orthonormal rotation, last row 0 0 0 1)."""
+
+
+class ConfigError(SpecteleError, ValueError):
+    """A haptic-loop configuration that cannot be used (unknown key, bad value)."""
+
+
+class DeviceError(SpecteleError, OSError):
+    """A device, robot, socket or shared-memory region that could not be opened or used."""
+
+
+class LoopStateError(SpecteleError, RuntimeError):
+    """A request that needs the haptic loop in another state (e.g. started twice)."""
+
+
 __all__ = [
     "BandwidthError",
+    "ConfigError",
+    "DeviceError",
     "EmptyInputError",
     "FileFormatError",
+    "LoopStateError",
     "MissingFileError",
     "NonFiniteError",
     "NormalError",
+    "NotRigidError",
     "NotRealFunctionError",
     "OutOfRangeError",
     "ShapeError",

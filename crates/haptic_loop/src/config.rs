@@ -3,10 +3,11 @@
 //!
 //! ```toml
 //! period_us = 1000        # tick period
-//! spin_us = 50            # final busy-wait before each deadline
+//! spin_us = 100           # final busy-wait before each deadline
 //! priority = 80           # SCHED_FIFO priority (0: none)
 //! cpu = 1                 # pin the loop thread (omit: no pinning)
 //! lock_memory = true
+//! no_deep_idle = true     # hold /dev/cpu_dma_latency at 0 while running
 //! stale_periods = 2.0     # watchdog: inputs older than this are stale (< 3)
 //! rearm_ticks = 100       # fresh ticks before leaving the safe state
 //! guidance = true
@@ -80,6 +81,7 @@ pub struct Config {
     pub priority: i32,
     pub cpu: Option<usize>,
     pub lock_memory: bool,
+    pub no_deep_idle: bool,
     pub stale_periods: f64,
     pub rearm_ticks: u32,
     pub guidance: bool,
@@ -188,10 +190,11 @@ impl Default for Config {
         let l = c.limits;
         Self {
             period_us: 1000.0,
-            spin_us: 50.0,
+            spin_us: 100.0,
             priority: 80,
             cpu: None,
             lock_memory: true,
+            no_deep_idle: true,
             stale_periods: 2.0,
             rearm_ticks: 100,
             guidance: true,
@@ -296,6 +299,7 @@ impl Config {
                 priority: self.priority,
                 cpu: self.cpu,
                 lock_memory: self.lock_memory,
+                no_deep_idle: self.no_deep_idle,
             },
             max_ticks: None,
         })

@@ -32,7 +32,7 @@ impl Default for LoopSettings {
     fn default() -> Self {
         Self {
             period_ns: 1_000_000,
-            spin_ns: 50_000,
+            spin_ns: 100_000,
             realtime: RealtimeRequest::default(),
             max_ticks: None,
         }

@@ -50,6 +50,9 @@ pub struct RealtimeRequest {
     /// CPU to pin the loop's thread to.
     pub cpu: Option<usize>,
     pub lock_memory: bool,
+    /// Hold `/dev/cpu_dma_latency` at 0 while the loop runs (no deep CPU
+    /// idle states, as cyclictest does).
+    pub no_deep_idle: bool,
 }
 
 impl Default for RealtimeRequest {
@@ -58,6 +61,7 @@ impl Default for RealtimeRequest {
             priority: 80,
             cpu: None,
             lock_memory: true,
+            no_deep_idle: true,
         }
     }
 }
@@ -70,7 +74,24 @@ pub struct RealtimeStatus {
     pub priority: i32,
     pub memory_locked: bool,
     pub cpu: Option<usize>,
+    /// `/dev/cpu_dma_latency` is held at 0 (the file stays open while the thread lives).
+    pub no_deep_idle: bool,
     pub warnings: Vec<String>,
+}
+
+thread_local! {
+    /// The open `/dev/cpu_dma_latency`; the request lasts while it is open.
+    static DMA_LATENCY: std::cell::RefCell<Option<std::fs::File>> = const { std::cell::RefCell::new(None) };
+}
+
+fn hold_cpu_dma_latency_zero() -> std::io::Result<()> {
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/cpu_dma_latency")?;
+    f.write_all(&0i32.to_ne_bytes())?;
+    DMA_LATENCY.with(|slot| *slot.borrow_mut() = Some(f));
+    Ok(())
 }
 
 /// Puts the calling thread in real-time mode as far as permitted (see the
@@ -123,6 +144,14 @@ pub fn enter_realtime(request: &RealtimeRequest) -> RealtimeStatus {
                 param.sched_priority,
                 std::io::Error::from_raw_os_error(rc)
             ));
+        }
+    }
+    if request.no_deep_idle {
+        match hold_cpu_dma_latency_zero() {
+            Ok(()) => status.no_deep_idle = true,
+            Err(e) => status.warnings.push(format!(
+                "/dev/cpu_dma_latency not held at 0 ({e}): deep CPU idle states may lengthen wake-ups"
+            )),
         }
     }
     prefault_stack();
@@ -242,6 +271,7 @@ mod tests {
             priority: 0,
             cpu: None,
             lock_memory: false,
+            no_deep_idle: false,
         });
         assert!(!s.fifo && s.warnings.is_empty());
         // a CPU that does not exist is refused with a warning
@@ -249,6 +279,7 @@ mod tests {
             priority: 0,
             cpu: Some(100_000),
             lock_memory: false,
+            no_deep_idle: false,
         });
         assert_eq!(s.cpu, None);
         assert_eq!(s.warnings.len(), 1);

@@ -174,6 +174,7 @@ pub struct Summary {
     pub safe_ticks: u64,
     pub memory_locked: bool,
     pub cpu: Option<usize>,
+    pub no_deep_idle: bool,
     pub warnings: Vec<String>,
 }
 
@@ -200,6 +201,7 @@ impl LoopStats {
             safe_ticks: self.safe_ticks.load(Ordering::Relaxed),
             memory_locked: rt.memory_locked,
             cpu: rt.cpu,
+            no_deep_idle: rt.no_deep_idle,
             warnings: rt.warnings.clone(),
         }
     }

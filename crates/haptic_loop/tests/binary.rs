@@ -41,6 +41,22 @@ fn builtin_simulation_writes_the_stats_json() {
         }
         assert!(v[key]["p50"].as_f64() <= v[key]["max"].as_f64());
     }
+    let hist = dir.join("h.json");
+    let out = bin()
+        .args(["--duration", "0.1", "--quiet", "--histogram-json"])
+        .arg(&hist)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let h: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&hist).unwrap()).unwrap();
+    let total: f64 = h["wake_latency_us"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p[1].as_f64().unwrap())
+        .sum();
+    assert_eq!(total, 100.0);
     let text = std::fs::read_to_string(&log).unwrap();
     assert!(text.contains("300 ticks"), "{text}");
     std::fs::remove_dir_all(&dir).unwrap();

@@ -21,6 +21,7 @@ fn runs_the_requested_ticks_takes_updates_and_reports() {
             priority: 0,
             cpu: None,
             lock_memory: false,
+            no_deep_idle: false,
         },
         max_ticks: Some(400),
     };

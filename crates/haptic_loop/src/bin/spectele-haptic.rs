@@ -24,11 +24,13 @@ use haptic_loop::watchdog::Stale;
 use haptic_loop::{HapticError, Result};
 use nalgebra::{Isometry3, Vector3};
 
-const USAGE: &str = "usage: spectele-haptic [--config loop.toml] [--duration SECONDS] [--stats-json PATH] [--log PATH] [--quiet]
+const USAGE: &str = "usage: spectele-haptic [--config loop.toml] [--duration SECONDS] [--stats-json PATH] [--log PATH] [--histogram-json PATH] [--quiet]
 
 Runs the 1 kHz haptic loop (bilateral coupling, guidance, grasp re-ranking) on
 the backends of the configuration; without --config, on the built-in simulated
-device and robot. Stops after --duration seconds, or on Ctrl-C.";
+device and robot. Stops after --duration seconds, or on Ctrl-C. --stats-json
+writes the summary statistics, --histogram-json the latency and compute
+histograms ([upper bin edge in us, count] pairs), --log the summary text.";
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
@@ -42,6 +44,7 @@ struct Args {
     duration: Option<f64>,
     stats_json: Option<PathBuf>,
     log: Option<PathBuf>,
+    histogram_json: Option<PathBuf>,
     quiet: bool,
 }
 
@@ -54,6 +57,7 @@ fn parse_args() -> std::result::Result<Args, String> {
             "--config" => args.config = Some(value("--config")?.into()),
             "--stats-json" => args.stats_json = Some(value("--stats-json")?.into()),
             "--log" => args.log = Some(value("--log")?.into()),
+            "--histogram-json" => args.histogram_json = Some(value("--histogram-json")?.into()),
             "--duration" => {
                 let v = value("--duration")?;
                 let d: f64 = v
@@ -132,6 +136,11 @@ fn builtin_scene() -> Result<(GraspSet, ReferencePath, Isometry3<f64>)> {
     let path = ReferencePath::new(&waypoints)?;
     let start = path.at(0.0).pose;
     Ok((GraspSet::new(&poses, &scores)?, path, start))
+}
+
+/// Histogram bins as `[[edge, count], ...]` (Debug of nested arrays is JSON).
+fn pairs(bins: &[(f64, u64)]) -> Vec<[f64; 2]> {
+    bins.iter().map(|&(e, c)| [e, c as f64]).collect()
 }
 
 fn q(q: &Quantiles) -> String {
@@ -293,6 +302,17 @@ fn run(args: &Args) -> Result<()> {
         }
     }
     let summary = lp.stop();
+    if let Some(path) = &args.histogram_json {
+        let s = lp.stats();
+        let json = format!(
+            "{{\"wake_latency_us\": {:?}, \"sleep_latency_us\": {:?}, \"compute_us\": {:?}}}\n",
+            pairs(&s.wake_latency.bins_us()),
+            pairs(&s.sleep_latency.bins_us()),
+            pairs(&s.compute.bins_us()),
+        );
+        std::fs::write(path, json)
+            .map_err(|e| HapticError::io(format!("writing {}", path.display()), &e))?;
+    }
     let text = summary_text(&summary, began.elapsed().as_secs_f64());
     eprint!("{text}");
     if let Some(path) = args.log.as_ref().or(config.log.as_ref()) {
