@@ -15,13 +15,14 @@ import pytest
 import spectele as st
 from spectele.errors import (
     ConfigError,
+    DeviceError,
     LoopStateError,
     NonFiniteError,
     NotRigidError,
     OutOfRangeError,
     ShapeError,
 )
-from spectele.haptic import Gains, GraspIndex, HapticController, HapticLoop
+from spectele.haptic import Gains, GraspIndex, HapticController, HapticLoop, SharedMemoryRegion
 
 
 def rotation(axis_angle: np.ndarray) -> np.ndarray:
@@ -197,3 +198,48 @@ def test_jitter_benchmark_runs_and_reports_its_targets() -> None:
     ).stdout
     assert "target" in out and ("PASS" in out or "MISS" in out)
     assert "loop wake latency" in out and "compute" in out
+
+
+def test_shared_memory_robot_talks_to_the_native_loop(tmp_path: Path) -> None:
+    region = SharedMemoryRegion(tmp_path / "region")
+    loop = HapticLoop(
+        robot="shm",
+        shm_path=tmp_path / "region",
+        period=2e-3,
+        stale_periods=2.9,
+        rearm_ticks=1,
+        priority=0,
+        lock_memory=False,
+    )
+    pose = np.eye(4)
+    pose[:3, 3] = [0.6, 0.0, 0.45]
+    pose[:3, :3] = rotation(np.array([np.pi, 0.0, 0.0]))
+    with loop:
+        wrench = None
+        for _ in range(5000):
+            region.write_robot_state(pose, np.zeros(6))
+            command = region.read_robot_command()
+            if command is not None and command.mode == "wrench":
+                wrench = command
+                break
+            time.sleep(0.0005)
+        assert wrench is not None, "the loop never commanded a wrench"
+        assert wrench.values.shape == (6,) and np.isfinite(wrench.values).all()
+        # the simulation stops writing: the watchdog trips and the robot is told to hold
+        while loop.statistics().watchdog_trips == 0:
+            time.sleep(0.01)
+        command = region.read_robot_command()
+        assert command is not None and command.mode == "hold_pose"
+        assert command.T_world_ee is not None
+        np.testing.assert_allclose(command.T_world_ee, pose, atol=1e-9)
+        assert loop.statistics().mode == "safe"
+    region.close()
+
+
+def test_shared_memory_region_checks_its_file(tmp_path: Path) -> None:
+    bad = tmp_path / "bad"
+    bad.write_bytes(b"\0" * 100)
+    with pytest.raises(DeviceError):
+        SharedMemoryRegion(bad)
+    with pytest.raises(DeviceError):
+        HapticLoop(robot="shm", shm_path=bad, priority=0).start()

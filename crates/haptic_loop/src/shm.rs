@@ -102,10 +102,12 @@ impl SharedRegion {
             file.set_len(REGION_LEN as u64)
                 .map_err(|e| HapticError::io(what(), &e))?;
         } else if len != REGION_LEN as u64 {
-            return Err(HapticError::Config(format!(
-                "{} is {len} bytes, a layout-{LAYOUT_VERSION} region is {REGION_LEN}",
-                path.display()
-            )));
+            return Err(HapticError::Io {
+                what: what(),
+                message: format!(
+                    "the file is {len} bytes, a layout-{LAYOUT_VERSION} region is {REGION_LEN}"
+                ),
+            });
         }
         // SAFETY: mapping a file we opened read-write, of the length checked above.
         let p = unsafe {
@@ -137,10 +139,12 @@ impl SharedRegion {
                 ptr::copy_nonoverlapping(header, magic.as_mut_ptr(), 8);
                 let version = u32::from_le(ptr::read_unaligned(header.add(8) as *const u32));
                 if magic != MAGIC || version != LAYOUT_VERSION {
-                    return Err(HapticError::Config(format!(
-                        "{} is not a layout-{LAYOUT_VERSION} spectele haptic region (magic {magic:?}, version {version})",
-                        path.display()
-                    )));
+                    return Err(HapticError::Io {
+                        what: what(),
+                        message: format!(
+                            "not a layout-{LAYOUT_VERSION} spectele haptic region (magic {magic:?}, version {version})"
+                        ),
+                    });
                 }
             }
         }

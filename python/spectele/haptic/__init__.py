@@ -12,6 +12,7 @@ from ._config import Gains, Limits
 from .controller import ControllerStep, HapticController
 from .realtime import HapticLoop, LoopStatistics, Quantiles
 from .rerank import GraspIndex, RankedGrasps, rerank
+from .shared_memory import RobotCommand, SharedMemoryRegion
 
 __all__ = [
     "ControllerStep",
@@ -23,5 +24,7 @@ __all__ = [
     "LoopStatistics",
     "Quantiles",
     "RankedGrasps",
+    "RobotCommand",
+    "SharedMemoryRegion",
     "rerank",
 ]
