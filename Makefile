@@ -25,5 +25,7 @@ lint: install
 
 bench: install
 	cargo bench -p spectral_core
+	cargo bench -p haptic_loop
 	$(PYTHON) benches/spectral.py
 	$(PYTHON) benches/acquisition.py
+	$(PYTHON) benches/haptic_jitter.py
