@@ -14,8 +14,8 @@ use haptic_loop::rerank::{GraspSet, Reranker};
 use haptic_loop::runner::RunningLoop;
 use haptic_loop::HapticError;
 use nalgebra::{Isometry3, Vector3};
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use numpy::PyUntypedArrayMethods;
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 
 use crate::errors::{haptic_to_py_err, run_released_haptic};
