@@ -136,6 +136,16 @@ def run_phase(
     return phase
 
 
+def cpu_times() -> list[int] | None:
+    """The aggregate CPU line of /proc/stat (user, nice, system, idle, iowait, irq,
+    softirq, steal, ...), in clock ticks; None where there is none."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()
+    except OSError:
+        return None
+    return [int(x) for x in fields[1:]] if fields[0] == "cpu" else None
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Both programs at once on separate CPUs, half the time each way round
     (so neither gets the quieter CPU); on one CPU, one after the other."""
@@ -152,6 +162,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     layout: list[tuple[int | None, int | None]] = [(1, 0), (0, 1)] if together else [(None, None)]
     seconds = args.duration / len(layout)
     phases = []
+    before = cpu_times()
     for loop_cpu, cyclic_cpu in layout:
         cyclic_cmd = None
         if cyclictest is not None:
@@ -170,6 +181,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 cyclic_cmd.append(f"-a{cyclic_cpu}")
         phases.append(run_phase(binary, args, work, seconds, loop_cpu, cyclic_cmd, together))
     shutil.rmtree(work, ignore_errors=True)
+    after = cpu_times()
 
     stats = [p["stats"] for p in phases]
     loop: dict[str, Any] = {
@@ -186,6 +198,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         loop[key] = quantiles(edges, counts, max(s[key]["max"] for s in stats))
         hists[key] = np.column_stack([edges, counts]).tolist()
     result: dict[str, Any] = {"loop": loop, "loop_histograms": hists, "together": together}
+    if before is not None and after is not None and len(before) > 7:
+        used = [a - b for a, b in zip(after, before, strict=False)]
+        total = max(sum(used[:8]), 1)
+        # busy: everything but idle and iowait; steal: time the hypervisor ran others
+        result["busy_percent"] = 100.0 * (total - used[3] - used[4]) / total
+        result["steal_percent"] = 100.0 * used[7] / total
     cyc = [p["cyclictest"] for p in phases if "cyclictest" in p]
     if cyc:
         edges, counts = merge([np.column_stack([e, c]).tolist() for e, c, _ in cyc])
@@ -206,14 +224,18 @@ def picture(result: dict[str, Any], path: Path) -> None:
         ("sleep_latency_us", "spectele-haptic: sleep return - requested"),
     ):
         pairs = np.array(result["loop_histograms"][key] or [[0.0, 0.0]])
-        ax.step(pairs[:, 0], pairs[:, 1], where="post", label=label)
+        # into 1 us bins, as cyclictest's, so that the counts compare
+        edges = np.ceil(pairs[:, 0] - 1e-9)
+        uniq, where = np.unique(edges, return_inverse=True)
+        counts = np.bincount(where, weights=pairs[:, 1])
+        ax.step(uniq, counts, where="post", label=label)
     if "cyclictest_histogram" in result:
         edges, counts = result["cyclictest_histogram"]
         ax.step(edges, counts, where="post", label="cyclictest")
     ax.set_xscale("symlog", linthresh=10)
     ax.set_yscale("log")
     ax.set_xlabel("latency (us)")
-    ax.set_ylabel("ticks")
+    ax.set_ylabel("ticks per 1 us bin")
     granted = "granted" if result["loop"]["realtime"] else "refused"
     ax.set_title(f"1 kHz wake-up latency, SCHED_FIFO {granted}")
     ax.legend()
@@ -249,6 +271,11 @@ def main() -> int:
     )
     for w in loop.get("warnings", []):
         print(f"  warning: {w}")
+    if "steal_percent" in result:
+        print(
+            f"  machine during the run: {result['busy_percent']:.0f}% of all CPU time busy, "
+            f"{result['steal_percent']:.2f}% stolen by the hypervisor"
+        )
     print(f"  loop wake latency    {fmt(loop['wake_latency_us'])}")
     print(f"  loop sleep latency   {fmt(loop['sleep_latency_us'])}")
     print(f"  loop compute         {fmt(loop['compute_us'])}")

@@ -4,6 +4,7 @@
 //! ```toml
 //! period_us = 1000        # tick period
 //! spin_us = 100           # final busy-wait before each deadline
+//! warm_us = 60            # in the spin, re-run the tick's queries when this much is left (0: off)
 //! priority = 80           # SCHED_FIFO priority (0: none)
 //! cpu = 1                 # pin the loop thread (omit: no pinning)
 //! lock_memory = true
@@ -78,6 +79,7 @@ use crate::workspace::Workspace;
 pub struct Config {
     pub period_us: f64,
     pub spin_us: f64,
+    pub warm_us: f64,
     pub priority: i32,
     pub cpu: Option<usize>,
     pub lock_memory: bool,
@@ -191,6 +193,7 @@ impl Default for Config {
         Self {
             period_us: 1000.0,
             spin_us: 100.0,
+            warm_us: 60.0,
             priority: 80,
             cpu: None,
             lock_memory: true,
@@ -285,9 +288,10 @@ impl Config {
                 got: self.priority.to_string(),
             });
         }
-        if !(self.spin_us.is_finite() && self.spin_us >= 0.0) {
+        let non_negative = |v: f64| v.is_finite() && v >= 0.0;
+        if !(non_negative(self.spin_us) && non_negative(self.warm_us)) {
             return Err(HapticError::OutOfRange {
-                what: "spin_us",
+                what: "spin_us and warm_us",
                 accepted: "a non-negative number".into(),
                 got: self.spin_us.to_string(),
             });
@@ -302,6 +306,7 @@ impl Config {
                 no_deep_idle: self.no_deep_idle,
             },
             max_ticks: None,
+            warm_ns: (self.warm_us * 1e3) as u64,
         })
     }
 }

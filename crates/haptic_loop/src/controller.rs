@@ -153,9 +153,18 @@ impl Controller {
         self.passivity.as_ref().map(|p| p.energy())
     }
 
-    /// The grasps of the last re-ranking, best first.
+    /// The grasps re-ranked for the robot's hand, best first.
     pub fn ranked(&mut self, grasps: &GraspSet, robot: &RobotSample) -> &[RankedGrasp] {
         self.reranker.rerank(grasps, &robot.pose)
+    }
+
+    /// The grasps re-ranked for a hand pose `T_world_hand`, best first.
+    pub fn ranked_for(
+        &mut self,
+        grasps: &GraspSet,
+        hand: &nalgebra::Isometry3<f64>,
+    ) -> &[RankedGrasp] {
+        self.reranker.rerank(grasps, hand)
     }
 
     /// Resets the passivity observer (after the safe state, the stored energy

@@ -79,6 +79,19 @@ impl Engine {
         self.path.as_deref().and_then(|p| p.as_ref())
     }
 
+    /// Runs the data-heavy parts of a tick (re-ranking, closest path point)
+    /// for the last robot pose and discards the result, so that the next
+    /// tick finds grasp and path data in the caches. Allocation-free.
+    pub fn warm_caches(&mut self) {
+        let pose = self.last_robot_pose;
+        if let Some(g) = self.grasps.as_deref().and_then(|g| g.as_deref()) {
+            std::hint::black_box(self.controller.ranked_for(g, &pose).first());
+        }
+        if let Some(p) = self.path.as_deref().and_then(|p| p.as_ref()) {
+            std::hint::black_box(p.closest(&pose.translation.vector));
+        }
+    }
+
     /// Commands the safe state (zero device force, robot holding its last
     /// known pose), e.g. when the loop stops.
     pub fn command_safe_state(

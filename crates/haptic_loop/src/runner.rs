@@ -26,6 +26,9 @@ pub struct LoopSettings {
     pub realtime: RealtimeRequest,
     /// Stop by itself after this many ticks.
     pub max_ticks: Option<u64>,
+    /// Re-run the tick's data-heavy queries during the final spin when at
+    /// least this much time is left (0: never), so the tick meets warm caches.
+    pub warm_ns: u64,
 }
 
 impl Default for LoopSettings {
@@ -35,6 +38,7 @@ impl Default for LoopSettings {
             spin_ns: 100_000,
             realtime: RealtimeRequest::default(),
             max_ticks: None,
+            warm_ns: 60_000,
         }
     }
 }
@@ -163,7 +167,7 @@ fn run(
     let mut clock = PeriodicClock::new(settings.period_ns, settings.spin_ns);
     let mut ticks = 0u64;
     while !stop.load(Ordering::Relaxed) {
-        let wake = clock.wait();
+        let wake = clock.wait_warming(settings.warm_ns, || engine.warm_caches());
         let report = engine.tick(wake.start_ns, device, robot);
         let end = now_ns();
         stats.wake_latency.record(wake.latency_ns());

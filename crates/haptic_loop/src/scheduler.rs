@@ -214,13 +214,23 @@ impl PeriodicClock {
 
     /// Sleeps (and spins) until the next deadline.
     pub fn wait(&mut self) -> Wake {
+        self.wait_warming(0, || {})
+    }
+
+    /// The same, calling `warm` once after the sleep when at least
+    /// `warm_ns` remain before the deadline (work for the spin: bringing
+    /// the next tick's data back into the caches).
+    pub fn wait_warming(&mut self, warm_ns: u64, warm: impl FnOnce()) -> Wake {
         let deadline = self.next_ns;
         let sleep_target = deadline - self.spin_ns;
         if now_ns() < sleep_target {
             sleep_until(sleep_target);
         }
         let sleep_return = now_ns();
-        let mut t = sleep_return;
+        if warm_ns > 0 && sleep_return + warm_ns <= deadline {
+            warm();
+        }
+        let mut t = now_ns();
         while t < deadline {
             std::hint::spin_loop();
             t = now_ns();
@@ -262,6 +272,11 @@ mod tests {
         // a tick that ran 3.5 periods misses 3 deadlines; the next is in the future
         assert_eq!(c.advance(w2.deadline_ns + 3_500_000), 3);
         assert_eq!(c.wait().deadline_ns, first + 5_000_000);
+        c.advance(first + 5_000_000);
+        let mut warmed = false;
+        let w = c.wait_warming(1, || warmed = true);
+        assert!(w.start_ns >= w.deadline_ns);
+        assert!(warmed || w.sleep_return_ns + 1 > w.deadline_ns);
     }
 
     #[test]

@@ -85,6 +85,7 @@ fn ticks_do_not_allocate() {
     let mut tick = |engine: &mut Engine, device: &mut SimDevice, robot: &mut SimRobot| {
         now += 1_000_000;
         WATCHED.with(|w| w.set(true));
+        engine.warm_caches();
         let report = engine.tick(now, device, robot);
         stats.wake_latency.record(1234);
         stats.compute.record(5678);

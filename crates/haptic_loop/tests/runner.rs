@@ -24,6 +24,7 @@ fn runs_the_requested_ticks_takes_updates_and_reports() {
             no_deep_idle: false,
         },
         max_ticks: Some(400),
+        warm_ns: 10_000,
     };
     let controller = Controller::new(ControllerConfig::default()).unwrap();
     let watchdog = Watchdog::new(settings.period_ns, 2.5, 10).unwrap();
