@@ -157,9 +157,13 @@ impl SharedRegion {
         unsafe { &*(self.base.as_ptr().add(slot.offset) as *const AtomicU64) }
     }
 
-    fn word(&self, slot: Slot, i: usize) -> *mut u64 {
-        // SAFETY: i < 1 + slot.values, all slots lie within REGION_LEN.
-        unsafe { (self.base.as_ptr().add(slot.offset + 8) as *mut u64).add(i) }
+    /// Word `i` after the sequence (0: timestamp, 1..: values), accessed as
+    /// an atomic so that the racing copy of a seqlock is well defined.
+    fn word(&self, slot: Slot, i: usize) -> &AtomicU64 {
+        debug_assert!(i <= slot.values);
+        // SAFETY: i <= slot.values keeps the 8-aligned word inside its slot,
+        // and every slot lies within the mapping, which lives as long as `self`.
+        unsafe { &*(self.base.as_ptr().add(slot.offset + 8 + 8 * i) as *const AtomicU64) }
     }
 
     /// Writes a timestamp and `values` into `slot` under its seqlock.
@@ -169,12 +173,9 @@ impl SharedRegion {
         let start = if s.is_multiple_of(2) { s + 1 } else { s + 2 };
         seq.store(start, Ordering::Relaxed);
         fence(Ordering::Release);
-        // SAFETY: within the slot (see `word`).
-        unsafe {
-            ptr::write_volatile(self.word(slot, 0), stamp_ns);
-            for (i, v) in values.iter().take(slot.values).enumerate() {
-                ptr::write_volatile(self.word(slot, 1 + i), v.to_bits());
-            }
+        self.word(slot, 0).store(stamp_ns, Ordering::Relaxed);
+        for (i, v) in values.iter().take(slot.values).enumerate() {
+            self.word(slot, 1 + i).store(v.to_bits(), Ordering::Relaxed);
         }
         seq.store(start + 1, Ordering::Release);
     }
@@ -189,10 +190,9 @@ impl SharedRegion {
                 std::hint::spin_loop();
                 continue;
             }
-            // SAFETY: within the slot (see `word`).
-            let stamp = unsafe { ptr::read_volatile(self.word(slot, 0)) };
+            let stamp = self.word(slot, 0).load(Ordering::Relaxed);
             for (i, v) in out.iter_mut().take(slot.values).enumerate() {
-                *v = f64::from_bits(unsafe { ptr::read_volatile(self.word(slot, 1 + i)) });
+                *v = f64::from_bits(self.word(slot, 1 + i).load(Ordering::Relaxed));
             }
             fence(Ordering::Acquire);
             if seq.load(Ordering::Relaxed) == before {
@@ -463,7 +463,9 @@ mod tests {
         };
         let mut buf = [0.0; 56];
         let mut consistent = 0;
-        for _ in 0..200_000 {
+        let mut tries = 0u64;
+        while consistent < 20_000 && tries < 50_000_000 {
+            tries += 1;
             if let Some((_, stamp)) = reader.read(ROBOT_STATE, &mut buf) {
                 assert!(
                     buf.iter().all(|&v| v == stamp as f64),
@@ -474,7 +476,7 @@ mod tests {
         }
         stop.store(true, Ordering::Relaxed);
         w.join().unwrap();
-        assert!(consistent > 0);
+        assert!(consistent > 0, "no consistent copy in {tries} tries");
         let _ = std::fs::remove_file(&path);
     }
 }
