@@ -3,8 +3,8 @@
 //!
 //! ```toml
 //! period_us = 1000        # tick period
-//! spin_us = 100           # final busy-wait before each deadline
-//! warm_us = 60            # in the spin, re-run the tick's queries when this much is left (0: off)
+//! spin_us = 150           # final busy-wait before each deadline
+//! warm_us = 50            # in the spin, re-run the tick's queries when this much is left (0: off)
 //! priority = 80           # SCHED_FIFO priority (0: none)
 //! cpu = 1                 # pin the loop thread (omit: no pinning)
 //! lock_memory = true
@@ -192,8 +192,8 @@ impl Default for Config {
         let l = c.limits;
         Self {
             period_us: 1000.0,
-            spin_us: 100.0,
-            warm_us: 60.0,
+            spin_us: 150.0,
+            warm_us: 50.0,
             priority: 80,
             cpu: None,
             lock_memory: true,

@@ -35,10 +35,10 @@ impl Default for LoopSettings {
     fn default() -> Self {
         Self {
             period_ns: 1_000_000,
-            spin_ns: 100_000,
+            spin_ns: 150_000,
             realtime: RealtimeRequest::default(),
             max_ticks: None,
-            warm_ns: 60_000,
+            warm_ns: 50_000,
         }
     }
 }

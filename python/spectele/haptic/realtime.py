@@ -101,7 +101,7 @@ class HapticLoop:
         robot: str = "sim",
         robot_mode: str = "wrench",
         period: float = 1e-3,
-        spin: float = 100e-6,
+        spin: float = 150e-6,
         priority: int = 80,
         cpu: int | None = None,
         lock_memory: bool = True,
