@@ -14,6 +14,7 @@
 //! - [`downsample`]: voxel-grid downsampling of point clouds.
 //! - [`icp`]: point-to-plane ICP against a scene indexed once ([`icp::SceneIndex`]).
 //! - [`pose_score`]: the visible-surface fitness of a pose against the scene.
+//! - [`grasp`]: SpectGRASP parallel-jaw grasp planning ranked by LoCoMo.
 //!
 //! Pure Rust; the Python layer lives in the `spectele_py` crate.
 
@@ -22,6 +23,7 @@ pub mod egi;
 pub mod error;
 pub mod euler;
 pub mod fft3;
+pub mod grasp;
 pub mod icp;
 pub mod kdtree;
 pub mod memory;

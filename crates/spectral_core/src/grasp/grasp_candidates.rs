@@ -1,0 +1,229 @@
+//! Hand orientations from the SO(3) correlation of the BEGIs of object and
+//! gripper (eq. rotation_candidates), and the contact candidates under each
+//! finger (the point-set map `P_jk`).
+//!
+//! The gripper's BEGI holds the directions the object's normals must have
+//! where the pads touch it: `+y` under finger 0 and `-y` under finger 1 (the
+//! pad normals, reversed). `C(R)` is then large where the rotated hand finds
+//! object normals under both fingers at once. A parallel jaw's pad normals do
+//! not depend on the opening (the paper's remark), and `C(R)` depends on `R`
+//! only through the closing axis `R e_y`: each rotation above the threshold
+//! names the BEGI cell of that axis, and the cell with its antipode is one
+//! pair of contact candidate sets. The hand orientations of a pair are the
+//! closing axis through the cell centre with the approach turned about it in
+//! equal steps.
+
+use super::gripper::ParallelJawGripper;
+use super::vec3::{cross, normalize, Vec3};
+use crate::egi::{begi, normal_cells, Begi};
+use crate::error::{Result, SpectralError};
+use crate::s2_grid::{phi, theta};
+use crate::sht::forward;
+use crate::so3_correlation::so3_correlation;
+
+/// A BEGI cell that the fingers of a rotated hand fall in: finger 0's
+/// candidates are the object points whose normal lies in the cell, finger
+/// 1's those whose reversed normal does (the BEGI of the reversed normals),
+/// so the two sets are opposite by construction, cell borders included.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellPair {
+    /// The cell (of the closing axis direction).
+    pub cell: usize,
+    /// The largest correlation of a rotation that named this pair, relative to
+    /// the largest over SO(3).
+    pub correlation: f64,
+}
+
+/// The BEGIs of the object's normals and of their reversals, and the cells
+/// named by rotations whose correlation is above `threshold` times the largest
+/// (eq. rotation_candidates) where both fingers find points, ordered by cell
+/// index. Of a cell and its antipode (the same grasps with the fingers
+/// swapped) only the one facing a fixed generic direction is kept.
+pub fn closing_cell_pairs(
+    object_normals: &[Vec3],
+    gripper: &ParallelJawGripper,
+    bandwidth: usize,
+    threshold: f64,
+) -> Result<(Begi, Begi, Vec<CellPair>)> {
+    if !(threshold.is_finite() && (0.0..1.0).contains(&threshold)) {
+        return Err(SpectralError::OutOfRange {
+            what: "correlation_threshold",
+            accepted: "a fraction of the largest correlation in [0, 1)".into(),
+            got: threshold.to_string(),
+        });
+    }
+    let object = begi(object_normals, bandwidth)?;
+    let reversed: Vec<Vec3> = object_normals
+        .iter()
+        .map(|n| [-n[0], -n[1], -n[2]])
+        .collect();
+    let opposite = begi(&reversed, bandwidth)?;
+    // The gripper's contact normals, reversed: the object normals it wants.
+    let (_, pad_normals) =
+        gripper.contact_surfaces(0.5 * gripper.max_opening, 0.25 * gripper.pad_width)?;
+    let wanted: Vec<Vec3> = pad_normals.iter().map(|n| [-n[0], -n[1], -n[2]]).collect();
+    let hand = begi(&wanted, bandwidth)?;
+    let f = forward(&object.occupancy, bandwidth)?;
+    let g = forward(&hand.occupancy, bandwidth)?;
+    let correlation = so3_correlation(&f, &g)?;
+    let peak = correlation
+        .values
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let n = correlation.side();
+    let n_cells = n * n;
+    let mut best = vec![f64::NEG_INFINITY; n_cells];
+    if peak > 0.0 {
+        let cut = threshold * peak;
+        let mut axes = Vec::new();
+        let mut values = Vec::new();
+        for a in 0..n {
+            for j in 0..n {
+                for c in 0..n {
+                    let value = correlation.at(a, j, c);
+                    if value > cut {
+                        let r = correlation.rotation(a, j, c);
+                        axes.push([r[0][1], r[1][1], r[2][1]]);
+                        values.push(value / peak);
+                    }
+                }
+            }
+        }
+        if !axes.is_empty() {
+            let cells = normal_cells(&axes, bandwidth)?;
+            for (cell, value) in cells.into_iter().zip(values) {
+                let row = cell / n;
+                if row == 0 || row == n - 1 {
+                    // The cells of a polar row all touch the pole: a direction near
+                    // it names them all (a normal along the axis sits in column 0).
+                    for c in row * n..(row + 1) * n {
+                        best[c] = best[c].max(value);
+                    }
+                } else {
+                    best[cell] = best[cell].max(value);
+                }
+            }
+        }
+    }
+    let occupied = |map: &Begi, c: usize| map.cell_start[c + 1] > map.cell_start[c];
+    let generic = normalize([0.31, 0.53, 0.79]);
+    let pairs = (0..n_cells)
+        .filter(|&c| best[c] > f64::NEG_INFINITY)
+        .filter(|&c| super::vec3::dot(cell_direction(c, bandwidth), generic) >= 0.0)
+        .filter(|&c| occupied(&object, c) && occupied(&opposite, c))
+        .map(|c| CellPair {
+            cell: c,
+            correlation: best[c],
+        })
+        .collect();
+    Ok((object, opposite, pairs))
+}
+
+/// The cell of the direction opposite to cell `cell`'s centre.
+pub fn antipode(cell: usize, bandwidth: usize) -> usize {
+    let n = 2 * bandwidth;
+    let (j, k) = (cell / n, cell % n);
+    (n - 1 - j) * n + (k + bandwidth) % n
+}
+
+/// Unit direction of the centre `(theta_j, phi_k)` of cell `cell`.
+pub fn cell_direction(cell: usize, bandwidth: usize) -> Vec3 {
+    let n = 2 * bandwidth;
+    let (t, p) = (theta(cell / n, bandwidth), phi(cell % n, bandwidth));
+    [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()]
+}
+
+/// Hand axes `[x, y, z]` with closing axis `y = closing` (unit) and the
+/// approach `z` turned about it through `steps` equal angles.
+pub fn orientations_about(closing: Vec3, steps: usize) -> Vec<[Vec3; 3]> {
+    // A reference approach perpendicular to the axis, from the world axis least aligned with it.
+    let least = (0..3)
+        .min_by(|&a, &b| closing[a].abs().total_cmp(&closing[b].abs()))
+        .unwrap_or(0);
+    let mut e = [0.0; 3];
+    e[least] = 1.0;
+    let first = normalize(cross(closing, e));
+    let second = cross(closing, first);
+    (0..steps)
+        .map(|k| {
+            let angle = std::f64::consts::TAU * k as f64 / steps as f64;
+            let (s, c) = angle.sin_cos();
+            let z = [
+                c * first[0] + s * second[0],
+                c * first[1] + s * second[1],
+                c * first[2] + s * second[2],
+            ];
+            let x = cross(closing, z);
+            [x, closing, z]
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grasp::grasp_collision::is_frame as frame_ok;
+
+    #[test]
+    fn antipode_is_an_involution_and_opposite() {
+        let bandwidth = 16;
+        for cell in [0, 5, 100, 517, 1023] {
+            let a = antipode(cell, bandwidth);
+            assert_eq!(antipode(a, bandwidth), cell);
+            let (d, e) = (
+                cell_direction(cell, bandwidth),
+                cell_direction(a, bandwidth),
+            );
+            assert!(
+                (d[0] + e[0]).abs() < 1e-12
+                    && (d[1] + e[1]).abs() < 1e-12
+                    && (d[2] + e[2]).abs() < 1e-12
+            );
+            assert_eq!(normal_cells(&[e], bandwidth).unwrap()[0], a);
+        }
+    }
+
+    #[test]
+    fn orientations_are_frames_about_the_axis() {
+        let axis = normalize([0.3, -0.5, 0.8]);
+        let frames = orientations_about(axis, 12);
+        assert_eq!(frames.len(), 12);
+        for f in &frames {
+            assert!(frame_ok(f));
+            assert!((f[1][0] - axis[0]).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn a_box_names_its_three_face_pairs() {
+        // Normals of the six faces of a box in a generic pose: three antipodal pairs.
+        let r = crate::euler::zyz_to_matrix(0.4, 1.1, 0.7);
+        let faces: Vec<Vec3> = [
+            [1.0, 0.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+        ]
+        .iter()
+        .map(|v: &Vec3| [0, 1, 2].map(|i| r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2]))
+        .collect();
+        let normals: Vec<Vec3> = faces
+            .iter()
+            .flat_map(|f| std::iter::repeat_n(*f, 50))
+            .collect();
+        let (_, _, pairs) =
+            closing_cell_pairs(&normals, &ParallelJawGripper::pg70(), 16, 0.5).unwrap();
+        assert_eq!(pairs.len(), 3, "{pairs:?}");
+        // Three faces that meet at a corner: nothing opposite to pinch.
+        let corner: Vec<Vec3> = [faces[0], faces[2], faces[4]]
+            .iter()
+            .flat_map(|f| std::iter::repeat_n(*f, 50))
+            .collect();
+        let (_, _, none) =
+            closing_cell_pairs(&corner, &ParallelJawGripper::pg70(), 16, 0.5).unwrap();
+        assert!(none.is_empty(), "{none:?}");
+    }
+}

@@ -1,0 +1,27 @@
+//! SpectGRASP grasp planning for parallel-jaw grippers (the paper's "Grasp
+//! generation"; Adjigble et al. 2021, ranked by LoCoMo, Adjigble et al. 2018).
+//!
+//! - [`gripper`]: dimensions, boxes and finger contact surfaces of the gripper.
+//! - [`grasp_candidates`]: hand orientations from the SO(3) correlation of BEGIs.
+//! - [`force_closure`]: two-contact force closure in friction cones.
+//! - [`locomo`]: the local contact moment match of object and pads.
+//! - [`grasp_collision`]: palm, fingers and their sweeps against scene and table.
+//! - [`grasp_set`]: grasps and the merging of near-duplicates.
+//! - [`planner`]: the pipeline, [`planner::plan_grasps`].
+
+// Small fixed-size loops over coordinates read best with indices.
+#![allow(clippy::needless_range_loop)]
+
+pub mod force_closure;
+pub mod grasp_candidates;
+pub mod grasp_collision;
+pub mod grasp_set;
+pub mod gripper;
+pub mod locomo;
+pub mod planner;
+pub mod vec3;
+
+pub use grasp_collision::{check_grasp, CollisionModel, CollisionReport, TablePlane};
+pub use grasp_set::Grasp;
+pub use gripper::ParallelJawGripper;
+pub use planner::{plan_grasps, GraspOptions, GraspPlan, PlanStats};

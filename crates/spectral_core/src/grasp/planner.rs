@@ -1,0 +1,747 @@
+//! SpectGRASP: all collision-free, force-closure parallel-jaw grasps of an
+//! object region, ranked by LoCoMo.
+//!
+//! 1. Hand orientations from the SO(3) correlation of the BEGIs of object and
+//!    gripper ([`super::grasp_candidates`]).
+//! 2. Per orientation (in parallel): the object points under each finger's
+//!    normal cell are the contact candidates; each candidate of one finger is
+//!    paired with the most directly opposite candidate of the other that
+//!    fits between the jaws and on the pads and is in force closure
+//!    ([`super::force_closure`]).
+//! 3. Wrist poses per pair: the pads slide along the approach axis over the
+//!    range that keeps both contacts on them (deepest first), centred across
+//!    them; poses that fall in the same small cell of the hand frame are one
+//!    candidate, the best by LoCoMo ([`super::locomo`]).
+//! 4. Each candidate is checked against the whole scene and the table
+//!    ([`super::grasp_collision`]).
+//! 5. Near-duplicates are merged and the set is sorted by score.
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
+
+use super::force_closure::{antipodal, FrictionCone};
+use super::grasp_candidates::{cell_direction, closing_cell_pairs, orientations_about};
+use super::grasp_collision::{CollisionModel, HandFrameGrid, TablePlane};
+use super::grasp_set::{merge_and_sort, Grasp};
+use super::gripper::HandBox;
+use super::gripper::ParallelJawGripper;
+use super::locomo::{surface_shifts, PadShifts};
+use super::vec3::{from_frame, scale, to_frame, Vec3};
+use crate::egi::Begi;
+use crate::error::{Result, SpectralError};
+use crate::kdtree::{check_finite, KdTree};
+
+/// Everything the planner can be told; [`Default`] gives the documented defaults.
+#[derive(Debug, Clone)]
+pub struct GraspOptions {
+    /// Bandwidth of the BEGIs and of the SO(3) correlation (power of two).
+    pub bandwidth: usize,
+    /// Keep rotations whose correlation exceeds this fraction of the largest (`tc_r`).
+    pub correlation_threshold: f64,
+    /// Approach directions tried about each closing axis.
+    pub rotations_about_axis: usize,
+    /// Coulomb friction coefficient at the contacts.
+    pub friction: f64,
+    /// Step of the pad slide along the approach axis (m).
+    pub slide_step: f64,
+    /// Most slides per contact pair.
+    pub max_slides: usize,
+    /// Contacts stay this far inside the pad borders (m).
+    pub pad_margin: f64,
+    /// See [`CollisionModel`].
+    pub contact_tolerance: f64,
+    pub pregrasp_margin: f64,
+    pub approach_distance: f64,
+    pub table: Option<TablePlane>,
+    /// Reject grasps with scene points of other objects between the pads.
+    pub reject_foreign_between_pads: bool,
+    /// Scene points farther than this from every object point belong to other objects (m).
+    pub object_tolerance: f64,
+    /// Ball radius (m) and width (fraction of the radius) of the LoCoMo match.
+    pub locomo_radius: f64,
+    pub locomo_sigma: f64,
+    /// Grasps closer than this (m) and this angle (rad) to a better one are merged.
+    pub merge_distance: f64,
+    pub merge_angle: f64,
+    /// Cell edge of the hand-frame collision grid (m).
+    pub collision_cell: f64,
+    /// Return at most this many grasps (0: all).
+    pub max_grasps: usize,
+}
+
+impl Default for GraspOptions {
+    fn default() -> Self {
+        Self {
+            bandwidth: 16,
+            correlation_threshold: 0.5,
+            rotations_about_axis: 12,
+            friction: 0.5,
+            slide_step: 0.01,
+            max_slides: 3,
+            pad_margin: 0.002,
+            contact_tolerance: 0.001,
+            pregrasp_margin: 0.01,
+            approach_distance: 0.10,
+            table: None,
+            reject_foreign_between_pads: true,
+            object_tolerance: 0.002,
+            locomo_radius: 0.008,
+            locomo_sigma: 0.3,
+            merge_distance: 0.002,
+            merge_angle: 5f64.to_radians(),
+            collision_cell: 0.004,
+            max_grasps: 0,
+        }
+    }
+}
+
+/// Counts along the pipeline, to see where candidates went.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct PlanStats {
+    pub scene_points: usize,
+    pub cell_pairs: usize,
+    pub orientations: usize,
+    pub contact_pairs: usize,
+    pub candidates: usize,
+    pub collision_free: usize,
+    pub merged: usize,
+    /// Candidates rejected by the table, a finger, the palm, another object between the pads.
+    pub rejected: [usize; 4],
+}
+
+/// The planner's answer: grasps best first, and why there are none when empty.
+#[derive(Debug, Clone)]
+pub struct GraspPlan {
+    pub grasps: Vec<Grasp>,
+    pub reason: Option<String>,
+    pub stats: PlanStats,
+}
+
+/// One wrist pose before the collision check: the contacts are indices of
+/// the seed pair (before settling) or of scene points (after).
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    key: [i64; 3],
+    tcp_hand: Vec3,
+    width: f64,
+    score: f64,
+    contacts: [usize; 2],
+    /// Settled contact points and normals (hand frame).
+    points: [Vec3; 2],
+    normals: [Vec3; 2],
+}
+
+fn check_options(o: &GraspOptions, gripper: &ParallelJawGripper) -> Result<()> {
+    let positive = |what: &'static str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(SpectralError::OutOfRange {
+                what,
+                accepted: "a finite number > 0".into(),
+                got: v.to_string(),
+            })
+        }
+    };
+    positive("slide_step", o.slide_step)?;
+    positive("object_tolerance", o.object_tolerance)?;
+    positive("collision_cell", o.collision_cell)?;
+    if o.collision_cell < 5e-4 {
+        return Err(SpectralError::OutOfRange {
+            what: "collision_cell",
+            accepted: "at least 0.0005 m".into(),
+            got: o.collision_cell.to_string(),
+        });
+    }
+    if !(o.merge_distance.is_finite() && o.merge_distance >= 0.0) {
+        return Err(SpectralError::OutOfRange {
+            what: "merge_distance",
+            accepted: "a length >= 0 (m)".into(),
+            got: o.merge_distance.to_string(),
+        });
+    }
+    if !(o.merge_angle.is_finite() && (0.0..=std::f64::consts::PI).contains(&o.merge_angle)) {
+        return Err(SpectralError::OutOfRange {
+            what: "merge_angle",
+            accepted: "an angle in [0, pi] (rad)".into(),
+            got: o.merge_angle.to_string(),
+        });
+    }
+    if o.rotations_about_axis == 0 || o.rotations_about_axis > 360 {
+        return Err(SpectralError::OutOfRange {
+            what: "rotations_about_axis",
+            accepted: "an integer in [1, 360]".into(),
+            got: o.rotations_about_axis.to_string(),
+        });
+    }
+    if o.max_slides == 0 {
+        return Err(SpectralError::OutOfRange {
+            what: "max_slides",
+            accepted: "an integer >= 1".into(),
+            got: "0".into(),
+        });
+    }
+    let limit = 0.25 * gripper.pad_width.min(gripper.pad_length);
+    if !(o.pad_margin.is_finite() && o.pad_margin >= 0.0 && o.pad_margin < limit) {
+        return Err(SpectralError::OutOfRange {
+            what: "pad_margin",
+            accepted: format!("a length in [0, {limit}) m (a quarter of the pad)"),
+            got: o.pad_margin.to_string(),
+        });
+    }
+    Ok(())
+}
+
+/// Plans the grasps of the object region `object_points` / `object_normals`
+/// (outward normals, any length but zero) in `scene_points` (the whole scene,
+/// world frame; `None`: the object alone).
+pub fn plan_grasps(
+    object_points: &[Vec3],
+    object_normals: &[Vec3],
+    scene_points: Option<&[Vec3]>,
+    gripper: &ParallelJawGripper,
+    options: &GraspOptions,
+) -> Result<GraspPlan> {
+    if object_points.is_empty() {
+        return Err(SpectralError::Empty {
+            what: "object region",
+            unit: "point",
+        });
+    }
+    if object_normals.len() != object_points.len() {
+        return Err(SpectralError::ShapeMismatch {
+            what: "object normals",
+            expected: format!("{} normals (one per point)", object_points.len()),
+            got: format!("{} normals", object_normals.len()),
+        });
+    }
+    check_finite(object_points, "object points")?;
+    let model = CollisionModel {
+        gripper: *gripper,
+        contact_tolerance: options.contact_tolerance,
+        pregrasp_margin: options.pregrasp_margin,
+        approach_distance: options.approach_distance,
+        table: options.table,
+    };
+    model.validate()?;
+    check_options(options, gripper)?;
+    let cone = FrictionCone::new(options.friction)?;
+    let pads = PadShifts::new(gripper, options.locomo_radius, options.locomo_sigma)?;
+    let (begi, opposite, pairs) = closing_cell_pairs(
+        object_normals,
+        gripper,
+        options.bandwidth,
+        options.correlation_threshold,
+    )?;
+    // closing_cell_pairs has checked the normals: none is zero or non-finite.
+    let normals: Vec<Vec3> = object_normals
+        .iter()
+        .map(|n| super::vec3::normalize(*n))
+        .collect();
+
+    let mut stats = PlanStats {
+        cell_pairs: pairs.len(),
+        ..Default::default()
+    };
+    let empty = |stats: PlanStats, reason: String| GraspPlan {
+        grasps: Vec::new(),
+        reason: Some(reason),
+        stats,
+    };
+    if pairs.is_empty() {
+        return Ok(empty(
+            stats,
+            "no two opposite surface directions of the object (no antipodal BEGI cells above the correlation threshold)".into(),
+        ));
+    }
+
+    // The scene near the object: nothing farther can touch the gripper.
+    let scene: Vec<Vec3> = match scene_points {
+        Some(s) => {
+            check_finite(s, "scene points")?;
+            s.to_vec()
+        }
+        None => object_points.to_vec(),
+    };
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in object_points {
+        for i in 0..3 {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    let [px, py, pz] = gripper.palm_size;
+    let reach = (0.25 * (px * px + py * py)).sqrt()
+        + 0.5 * gripper.pad_length
+        + pz
+        + options.approach_distance
+        + 0.5 * gripper.max_opening;
+    let near: Vec<usize> = (0..scene.len())
+        .filter(|&i| (0..3).all(|k| scene[i][k] >= lo[k] - reach && scene[i][k] <= hi[k] + reach))
+        .collect();
+    let scene: Vec<Vec3> = near.iter().map(|&i| scene[i]).collect();
+    stats.scene_points = scene.len();
+    let object_tree = KdTree::build(object_points)?;
+    // Which object point each scene point is (none: another object's).
+    let scene_object: Vec<Option<usize>> = match scene_points {
+        Some(_) => {
+            let limit = options.object_tolerance;
+            scene
+                .par_iter()
+                .map(|&p| object_tree.nearest_within(p, limit).map(|nb| nb.index))
+                .collect()
+        }
+        None => near.iter().map(|&i| Some(i)).collect(),
+    };
+    let foreign: Vec<bool> = scene_object.iter().map(|o| o.is_none()).collect();
+    let check_foreign = options.reject_foreign_between_pads && foreign.iter().any(|&f| f);
+
+    // LoCoMo shifts of every object point (a settled contact can be any).
+    let all: Vec<usize> = (0..object_points.len()).collect();
+    let shifts = surface_shifts(
+        &object_tree,
+        object_points,
+        &normals,
+        &all,
+        options.locomo_radius,
+    );
+
+    let orientations: Vec<([Vec3; 3], usize)> = pairs
+        .iter()
+        .enumerate()
+        .flat_map(|(k, p)| {
+            orientations_about(
+                closing_axis(&begi, &opposite, &normals, p.cell, options.bandwidth),
+                options.rotations_about_axis,
+            )
+            .into_iter()
+            .map(move |axes| (axes, k))
+        })
+        .collect();
+    stats.orientations = orientations.len();
+
+    let width_range = (gripper.min_opening.max(1e-4), model.max_width());
+    let context = Context {
+        object_points,
+        normals: &normals,
+        shifts: &shifts,
+        gripper,
+        options,
+        model: &model,
+        cone: &cone,
+        pads: &pads,
+        width_range,
+        scene: &scene,
+        scene_object: &scene_object,
+        foreign: &foreign,
+        check_foreign,
+    };
+    let per_orientation: Vec<(Vec<Grasp>, usize, usize, [usize; 4])> = orientations
+        .par_iter()
+        .map_init(
+            || HandFrameGrid::new(options.collision_cell),
+            |grid, (axes, pair)| {
+                let p = &pairs[*pair];
+                fn points(m: &Begi, c: usize) -> &[usize] {
+                    &m.point_indices[m.cell_start[c]..m.cell_start[c + 1]]
+                }
+                context.orientation(grid, axes, points(&begi, p.cell), points(&opposite, p.cell))
+            },
+        )
+        .collect();
+    let mut grasps = Vec::new();
+    for (list, n_pairs, n_candidates, rejected) in per_orientation {
+        for (total, r) in stats.rejected.iter_mut().zip(rejected) {
+            *total += r;
+        }
+        stats.contact_pairs += n_pairs;
+        stats.candidates += n_candidates;
+        stats.collision_free += list.len();
+        grasps.extend(list);
+    }
+    let mut grasps = merge_and_sort(grasps, options.merge_distance, options.merge_angle);
+    stats.merged = grasps.len();
+    if options.max_grasps > 0 {
+        grasps.truncate(options.max_grasps);
+    }
+    let reason = if !grasps.is_empty() {
+        None
+    } else if stats.contact_pairs == 0 {
+        Some(format!(
+            "no pair of opposite contacts fits between the jaws (width up to {:.3} m) in force closure (friction {}): the object is wider than the gripper opens wherever its surfaces face each other",
+            width_range.1, options.friction
+        ))
+    } else {
+        Some(format!(
+            "all {} candidate grasps collide with the scene or the table",
+            stats.candidates
+        ))
+    };
+    Ok(GraspPlan {
+        grasps,
+        reason,
+        stats,
+    })
+}
+
+/// What every orientation's work reads.
+struct Context<'a> {
+    object_points: &'a [Vec3],
+    normals: &'a [Vec3],
+    shifts: &'a [Vec3],
+    gripper: &'a ParallelJawGripper,
+    options: &'a GraspOptions,
+    model: &'a CollisionModel,
+    cone: &'a FrictionCone,
+    pads: &'a PadShifts,
+    width_range: (f64, f64),
+    scene: &'a [Vec3],
+    scene_object: &'a [Option<usize>],
+    foreign: &'a [bool],
+    check_foreign: bool,
+}
+
+/// A contact candidate in the hand frame.
+#[derive(Clone, Copy)]
+struct HandPoint {
+    index: usize,
+    p: Vec3,
+    n: Vec3,
+}
+
+impl Context<'_> {
+    /// The collision-free grasps of one hand orientation, with the number of
+    /// contact pairs and of candidates checked.
+    fn orientation(
+        &self,
+        grid: &mut HandFrameGrid,
+        axes: &[Vec3; 3],
+        finger0: &[usize],
+        finger1: &[usize],
+    ) -> (Vec<Grasp>, usize, usize, [usize; 4]) {
+        let to_hand = |&i: &usize| HandPoint {
+            index: i,
+            p: to_frame(axes, self.object_points[i]),
+            n: to_frame(axes, self.normals[i]),
+        };
+        let a: Vec<HandPoint> = finger0.iter().map(to_hand).collect();
+        let b: Vec<HandPoint> = finger1.iter().map(to_hand).collect();
+        let pairs = self.contact_pairs(&a, &b);
+        if pairs.is_empty() {
+            return (Vec::new(), 0, 0, [0; 4]);
+        }
+        let seeds = self.wrist_poses(&a, &b, &pairs, axes);
+        grid.rebuild(self.scene, self.foreign, axes);
+        let mut settled: HashMap<[i64; 3], Candidate> = HashMap::new();
+        for (seed, z_lo) in &seeds {
+            let top = self.deepest(grid, seed);
+            for s in 0..self.options.max_slides {
+                let z = top - s as f64 * self.options.slide_step;
+                if z < z_lo - 1e-12 {
+                    break;
+                }
+                let mut slid = *seed;
+                slid.tcp_hand[2] = z;
+                let Some(c) = self.settle(grid, &slid, &a, &b, axes) else {
+                    continue;
+                };
+                settled
+                    .entry(c.key)
+                    .and_modify(|o| {
+                        if c.score > o.score || (c.score == o.score && c.contacts < o.contacts) {
+                            *o = c;
+                        }
+                    })
+                    .or_insert(c);
+            }
+        }
+        let mut candidates: Vec<Candidate> = settled.into_values().collect();
+        candidates.sort_by_key(|c| c.key);
+        let n_candidates = candidates.len();
+        let mut out = Vec::new();
+        let mut rejected = [0usize; 4];
+        for c in candidates {
+            let tcp = from_frame(axes, c.tcp_hand);
+            if !self.model.clear_of_table(axes, tcp, c.width) {
+                rejected[0] += 1;
+                continue;
+            }
+            let regions = self.model.regions(c.width);
+            if let Some(part) = grid.first_collision(&regions, c.tcp_hand, self.check_foreign) {
+                rejected[part as usize] += 1;
+                continue;
+            }
+            out.push(Grasp {
+                axes: *axes,
+                tcp,
+                width: c.width,
+                score: c.score,
+                contacts: c.points.map(|q| from_frame(axes, q)),
+                normals: c.normals.map(|n| from_frame(axes, n)),
+            });
+        }
+        (out, pairs.len(), n_candidates, rejected)
+    }
+
+    /// The object point of scene point `s` (settled contacts are object points).
+    fn object_index(&self, s: usize) -> usize {
+        self.scene_object[s].expect("settled contacts lie on the object")
+    }
+
+    /// Closes the jaws of a seed pose: each pad stops at the first scene point
+    /// in its path (the extreme one across its footprint), the hand centres
+    /// on the two contacts, and the pair must lie on the object, fit the jaws
+    /// and be in force closure. The settled candidate, scored by LoCoMo.
+    fn settle(
+        &self,
+        grid: &HandFrameGrid,
+        seed: &Candidate,
+        a: &[HandPoint],
+        b: &[HandPoint],
+        axes: &[Vec3; 3],
+    ) -> Option<Candidate> {
+        let g = self.gripper;
+        let (hw, hl) = (0.5 * g.pad_width, 0.5 * g.pad_length);
+        let [x, y, z] = seed.tcp_hand;
+        let (sa, sb) = (&a[seed.contacts[0]], &b[seed.contacts[1]]);
+        let reach = 0.5 * self.model.pregrasp_opening(seed.width) + g.pad_thickness;
+        let column = |y0: f64, y1: f64| HandBox {
+            lo: [x - hw, y0, z - hl],
+            hi: [x + hw, y1, z + hl],
+        };
+        let (e0, _) = grid.extreme_y(&column(sb.p[1], y + reach), true)?;
+        let (e1, _) = grid.extreme_y(&column(y - reach, sa.p[1]), false)?;
+        let width = e0[1] - e1[1];
+        let (w_lo, w_hi) = self.width_range;
+        if width < w_lo || width > w_hi {
+            return None;
+        }
+        // The contact patches: what lies within the tolerance of each pad.
+        let depth = self.options.contact_tolerance;
+        let mut patch = Vec::new();
+        grid.points_in_box(&column(e0[1] - depth, e0[1]), &mut patch);
+        let (q0, n0, s0) = self.patch_contact(&patch, axes)?;
+        grid.points_in_box(&column(e1[1], e1[1] + depth), &mut patch);
+        let (q1, n1, s1) = self.patch_contact(&patch, axes)?;
+        if !antipodal(self.cone, q0, n0, q1, n1, [0.0, 1.0, 0.0]) {
+            return None;
+        }
+        let (o0, o1) = (self.object_index(s0), self.object_index(s1));
+        let centre = 0.5 * (e0[1] + e1[1]);
+        let score = self
+            .pads
+            .probability(to_frame(axes, self.shifts[o0]), q0[0] - x, q0[2] - z)
+            * self
+                .pads
+                .probability(to_frame(axes, self.shifts[o1]), q1[0] - x, q1[2] - z);
+        let tcp_hand = [x, centre, z];
+        let cell = self.options.merge_distance.max(1e-4);
+        Some(Candidate {
+            key: [0, 1, 2].map(|i| (tcp_hand[i] / cell).floor() as i64),
+            tcp_hand,
+            width,
+            score,
+            contacts: [s0, s1],
+            points: [q0, q1],
+            normals: [n0, n1],
+        })
+    }
+
+    /// The contact of a patch (hand frame): its centroid, its mean object
+    /// normal, and the scene index of its point nearest the centroid. None if
+    /// a point of the patch belongs to another object, or the normals cancel.
+    fn patch_contact(
+        &self,
+        patch: &[(Vec3, usize)],
+        axes: &[Vec3; 3],
+    ) -> Option<(Vec3, Vec3, usize)> {
+        if patch.is_empty() {
+            return None;
+        }
+        let (mut c, mut n) = ([0.0; 3], [0.0; 3]);
+        for &(q, s) in patch {
+            let o = self.scene_object[s]?;
+            let m = self.normals[o];
+            for i in 0..3 {
+                c[i] += q[i];
+                n[i] += m[i];
+            }
+        }
+        let c = scale(c, 1.0 / patch.len() as f64);
+        let length = super::vec3::norm(n);
+        if length < 1e-9 {
+            return None;
+        }
+        let n = to_frame(axes, scale(n, 1.0 / length));
+        let nearest = patch
+            .iter()
+            .min_by(|p, q| {
+                let d = |r: &Vec3| (r[0] - c[0]).powi(2) + (r[2] - c[2]).powi(2);
+                d(&p.0).total_cmp(&d(&q.0))
+            })
+            .map(|&(_, s)| s)?;
+        Some((c, n, nearest))
+    }
+
+    /// Each candidate of either finger with its most directly opposite partner
+    /// that fits the jaws and pads and is in force closure (pairs of indices
+    /// into `a` and `b`, deduplicated, sorted).
+    fn contact_pairs(&self, a: &[HandPoint], b: &[HandPoint]) -> Vec<(u32, u32)> {
+        let g = self.gripper;
+        let m = self.options.pad_margin;
+        let (max_dx, max_dz) = (g.pad_width - 2.0 * m, g.pad_length - 2.0 * m);
+        let (w_lo, w_hi) = self.width_range;
+        let closing = [0.0, 1.0, 0.0];
+        let fits = |pa: &HandPoint, pb: &HandPoint| -> Option<f64> {
+            let w = pa.p[1] - pb.p[1];
+            if w < w_lo || w > w_hi {
+                return None;
+            }
+            let dx = pa.p[0] - pb.p[0];
+            let dz = pa.p[2] - pb.p[2];
+            if dx.abs() > max_dx || dz.abs() > max_dz {
+                return None;
+            }
+            if !antipodal(self.cone, pa.p, pa.n, pb.p, pb.n, closing) {
+                return None;
+            }
+            Some(dx * dx + dz * dz)
+        };
+        let mut pairs = Vec::new();
+        for (ia, pa) in a.iter().enumerate() {
+            let mut best: Option<(f64, usize)> = None;
+            for (ib, pb) in b.iter().enumerate() {
+                if let Some(d) = fits(pa, pb) {
+                    if best.is_none_or(|(bd, _)| d < bd) {
+                        best = Some((d, ib));
+                    }
+                }
+            }
+            if let Some((_, ib)) = best {
+                pairs.push((ia as u32, ib as u32));
+            }
+        }
+        for (ib, pb) in b.iter().enumerate() {
+            let mut best: Option<(f64, usize)> = None;
+            for (ia, pa) in a.iter().enumerate() {
+                if let Some(d) = fits(pa, pb) {
+                    if best.is_none_or(|(bd, _)| d < bd) {
+                        best = Some((d, ia));
+                    }
+                }
+            }
+            if let Some((_, ia)) = best {
+                pairs.push((ia as u32, ib as u32));
+            }
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        pairs
+    }
+
+    /// Wrist pose seeds of the contact pairs: centred across both contacts,
+    /// with the range of approach depths `z` that keeps them on the pads
+    /// (`tcp_hand[2]` the deepest, `width` the seed width); one per cell of
+    /// the hand frame (the best scored at its deepest), in a fixed order.
+    fn wrist_poses(
+        &self,
+        a: &[HandPoint],
+        b: &[HandPoint],
+        pairs: &[(u32, u32)],
+        axes: &[Vec3; 3],
+    ) -> Vec<(Candidate, f64)> {
+        let g = self.gripper;
+        let m = self.options.pad_margin;
+        let (hw, hl) = (0.5 * g.pad_width, 0.5 * g.pad_length);
+        let cell = self.options.merge_distance.max(1e-4);
+        let mut best: HashMap<[i64; 3], (Candidate, f64)> = HashMap::new();
+        for &(ia, ib) in pairs {
+            let (pa, pb) = (&a[ia as usize], &b[ib as usize]);
+            let x = 0.5 * (pa.p[0].max(pb.p[0]) - hw + m + pa.p[0].min(pb.p[0]) + hw - m);
+            let y = 0.5 * (pa.p[1] + pb.p[1]);
+            let width = pa.p[1] - pb.p[1];
+            let z_lo = pa.p[2].max(pb.p[2]) - hl + m;
+            let z_hi = pa.p[2].min(pb.p[2]) + hl - m;
+            let score = self.pads.probability(
+                to_frame(axes, self.shifts[pa.index]),
+                pa.p[0] - x,
+                pa.p[2] - z_hi,
+            ) * self.pads.probability(
+                to_frame(axes, self.shifts[pb.index]),
+                pb.p[0] - x,
+                pb.p[2] - z_hi,
+            );
+            let tcp_hand = [x, y, z_hi];
+            let key = [0, 1, 2].map(|i| (tcp_hand[i] / cell).floor() as i64);
+            let candidate = Candidate {
+                key,
+                tcp_hand,
+                width,
+                score,
+                contacts: [ia as usize, ib as usize],
+                points: [pa.p, pb.p],
+                normals: [pa.n, pb.n],
+            };
+            best.entry(key)
+                .and_modify(|(c, lo)| {
+                    if score > c.score || (score == c.score && candidate.contacts < c.contacts) {
+                        *c = candidate;
+                        *lo = z_lo;
+                    }
+                })
+                .or_insert((candidate, z_lo));
+        }
+        let mut list: Vec<(Candidate, f64)> = best.into_values().collect();
+        list.sort_by_key(|c| c.0.key);
+        list
+    }
+
+    /// The deepest approach of a seed the palm allows: the palm stops just
+    /// short of the nearest scene point over its footprint (points already
+    /// behind the corridor of the deepest pose do not count).
+    fn deepest(&self, grid: &HandFrameGrid, seed: &Candidate) -> f64 {
+        let g = self.gripper;
+        let [x, y, z_hi] = seed.tcp_hand;
+        let [px, py, pz] = g.palm_size;
+        let half_len = 0.5 * g.pad_length;
+        let floor = z_hi - half_len - pz - self.options.approach_distance;
+        let nearest = grid.nearest_z(
+            [x - 0.5 * px, y - 0.5 * py],
+            [x + 0.5 * px, y + 0.5 * py],
+            floor,
+        );
+        z_hi.min(nearest + half_len - 1e-6)
+    }
+}
+
+/// The closing axis of a cell pair: the mean of finger 0's candidate normals
+/// and of finger 1's reversed (so that flat opposite faces meet the pads
+/// square), or the cell centre if they cancel.
+fn closing_axis(
+    begi: &Begi,
+    opposite: &Begi,
+    normals: &[Vec3],
+    cell: usize,
+    bandwidth: usize,
+) -> Vec3 {
+    let mut sum = [0.0; 3];
+    for (map, sign) in [(begi, 1.0), (opposite, -1.0)] {
+        for &i in &map.point_indices[map.cell_start[cell]..map.cell_start[cell + 1]] {
+            for k in 0..3 {
+                sum[k] += sign * normals[i][k];
+            }
+        }
+    }
+    if super::vec3::norm(sum) > 1e-9 {
+        super::vec3::normalize(sum)
+    } else {
+        cell_direction(cell, bandwidth)
+    }
+}
+
+/// `p` moved by `distance` back along the approach axis `z`.
+pub fn pregrasp_tcp(axes: &[Vec3; 3], tcp: Vec3, distance: f64) -> Vec3 {
+    let back = scale(axes[2], -distance);
+    [tcp[0] + back[0], tcp[1] + back[1], tcp[2] + back[2]]
+}

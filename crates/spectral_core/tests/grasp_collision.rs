@@ -1,0 +1,80 @@
+//! The hand-frame collision grid agrees with the brute-force point-in-box
+//! reference on random scenes and random grasps.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use spectral_core::grasp::grasp_candidates::orientations_about;
+use spectral_core::grasp::grasp_collision::{
+    check_grasp, CollisionModel, HandFrameGrid, TablePlane,
+};
+use spectral_core::grasp::vec3::{normalize, to_frame};
+use spectral_core::grasp::ParallelJawGripper;
+
+fn model(table: Option<TablePlane>) -> CollisionModel {
+    CollisionModel {
+        gripper: ParallelJawGripper::pg70(),
+        contact_tolerance: 0.001,
+        pregrasp_margin: 0.01,
+        approach_distance: 0.1,
+        table,
+    }
+}
+
+#[test]
+fn grid_agrees_with_brute_force() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let model = model(None);
+    let mut grid = HandFrameGrid::new(0.004);
+    let (mut hits, mut total) = (0, 0);
+    for trial in 0..40 {
+        // Clustered points: a blob of 3000 within 0.15 m, some of them foreign.
+        let scene: Vec<[f64; 3]> = (0..3000)
+            .map(|_| [0, 1, 2].map(|_| rng.gen_range(-0.08..0.08)))
+            .collect();
+        let foreign: Vec<bool> = (0..scene.len()).map(|i| i % 7 == trial % 7).collect();
+        let axis = normalize([
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+        ]);
+        for axes in orientations_about(axis, 3) {
+            grid.rebuild(&scene, &foreign, &axes);
+            for _ in 0..30 {
+                let tcp = [0, 1, 2].map(|_| rng.gen_range(-0.15..0.15));
+                let width = rng.gen_range(0.0..0.068);
+                let reference = check_grasp(&model, &scene, Some(&foreign), &axes, tcp, width);
+                let regions = model.regions(width);
+                let tcp_hand = to_frame(&axes, tcp);
+                let fast = grid.first_collision(&regions, tcp_hand, true);
+                let reference_any = reference.palm
+                    || reference.fingers[0]
+                    || reference.fingers[1]
+                    || reference.foreign_between_pads;
+                assert_eq!(fast.is_some(), reference_any, "{reference:?} vs {fast:?}");
+                hits += reference_any as usize;
+                total += 1;
+            }
+        }
+    }
+    // Both outcomes occur often enough for the agreement to mean something.
+    assert!(
+        hits > total / 10 && hits < total * 9 / 10,
+        "{hits} of {total}"
+    );
+}
+
+#[test]
+fn table_blocks_grasps_below_it() {
+    let table = TablePlane::new([0.0, 0.0, 1.0], 0.0).unwrap();
+    let model = model(Some(table));
+    // Approach straight down (hand z = world -z), closing along world y.
+    let axes = [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]];
+    // TCP 5 cm above the table: the fingertips reach down to 2 cm above it.
+    assert!(model.clear_of_table(&axes, [0.0, 0.0, 0.05], 0.03));
+    // TCP 2 cm above: the fingertips would be 1 cm into the table.
+    assert!(!model.clear_of_table(&axes, [0.0, 0.0, 0.02], 0.03));
+    // Approaching from below the table top: the pre-grasp pose is inside it.
+    let up = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    assert!(!model.clear_of_table(&up, [0.0, 0.0, 0.15], 0.03));
+    assert!(model.clear_of_table(&up, [0.0, 0.0, 0.35], 0.03));
+}
