@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 mod cloud;
 mod convert;
 mod errors;
+mod grasp;
 mod pose;
 mod spectral;
 mod translation;
@@ -30,5 +31,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cloud::estimate_normals, m)?)?;
     m.add_function(wrap_pyfunction!(cloud::voxel_downsample, m)?)?;
     m.add_class::<pose::SceneIndex>()?;
+    m.add_function(wrap_pyfunction!(grasp::plan_grasps, m)?)?;
+    m.add_function(wrap_pyfunction!(grasp::check_grasp, m)?)?;
     Ok(())
 }
