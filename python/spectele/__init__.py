@@ -9,12 +9,15 @@ from __future__ import annotations
 
 from . import errors, spectral
 from .errors import SpecteleError
+from .grasp import GraspSet, ParallelJawGripper, plan_grasps
 from .point_cloud import PointCloud
 from .pose import PoseCandidate, PoseEstimator, PoseResult, segment_object
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "GraspSet",
+    "ParallelJawGripper",
     "PointCloud",
     "PoseCandidate",
     "PoseEstimator",
@@ -22,6 +25,7 @@ __all__ = [
     "SpecteleError",
     "__version__",
     "errors",
+    "plan_grasps",
     "segment_object",
     "spectral",
 ]

@@ -80,3 +80,49 @@ class SceneIndex:
     ) -> tuple[float, int, int]:
         """Visible-surface fitness of ``transform``: (fitness, facing, explained)."""
     def __len__(self) -> int: ...
+
+# Grasp planning (crates/spectele_py/src/grasp.rs).
+_Gripper = tuple[float, float, float, float, float, tuple[float, float, float]]
+_Table = tuple[tuple[float, float, float], float]
+
+def plan_grasps(
+    object_points: _F64,
+    object_normals: _F64,
+    scene_points: _F64 | None,
+    gripper: _Gripper,
+    table: _Table | None = None,
+    *,
+    bandwidth: int = 16,
+    correlation_threshold: float = 0.5,
+    rotations_about_axis: int = 12,
+    friction: float = 0.5,
+    slide_step: float = 0.01,
+    max_slides: int = 3,
+    pad_margin: float = 0.002,
+    contact_tolerance: float = 0.001,
+    pregrasp_margin: float = 0.01,
+    approach_distance: float = 0.1,
+    reject_foreign_between_pads: bool = True,
+    object_tolerance: float = 0.002,
+    locomo_radius: float = 0.008,
+    locomo_sigma: float = 0.3,
+    merge_distance: float = 0.002,
+    merge_angle: float = 0.08726646259971647,
+    collision_cell: float = 0.004,
+    max_grasps: int = 0,
+) -> tuple[_F64, _F64, _F64, _F64, _F64, str | None, dict[str, int]]:
+    """(poses, widths, scores, contacts, normals, reason, stats) of the planned grasps."""
+
+def check_grasp(
+    scene_points: _F64,
+    pose: _F64,
+    width: float,
+    gripper: _Gripper,
+    table: _Table | None = None,
+    foreign_points: _F64 | None = None,
+    *,
+    contact_tolerance: float = 0.001,
+    pregrasp_margin: float = 0.01,
+    approach_distance: float = 0.1,
+) -> tuple[bool, bool, bool, bool, bool]:
+    """(palm, finger 0, finger 1, foreign between pads, table) collisions of one grasp."""

@@ -97,6 +97,36 @@ def _pose(args: argparse.Namespace) -> int:
     return 0
 
 
+def _grasps(args: argparse.Namespace) -> int:
+    from .grasp import ParallelJawGripper, plan_grasps
+    from .grasp.picture import save_grasp_picture
+    from .point_cloud import PointCloud
+
+    obj = PointCloud.read(args.cloud)
+    scene = PointCloud.read(args.scene) if args.scene else None
+    gripper = ParallelJawGripper.pg70()
+    start = time.perf_counter()
+    grasps = plan_grasps(
+        obj, scene=scene, gripper=gripper, table_height=args.table_height, friction=args.friction
+    )
+    seconds = time.perf_counter() - start
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    grasps.save(out / "grasps.npz")
+    save_grasp_picture(out / "grasps.png", obj, grasps, gripper, Path(args.cloud).name)
+    print(f"{len(grasps)} grasps in {seconds:.3f} s")
+    if not len(grasps):
+        print(f"no grasp: {grasps.reason}")
+    for rank in range(min(5, len(grasps))):
+        x, y, z = grasps.poses[rank][:3, 3]
+        print(
+            f"  {rank + 1:2d} score {grasps.scores[rank]:.3f} width {grasps.widths[rank]:.4f} m "
+            f"at ({x:+.3f}, {y:+.3f}, {z:+.3f})"
+        )
+    print(f"wrote {out / 'grasps.npz'} and {out / 'grasps.png'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="spectele", description="Haptic-guided assisted telemanipulation."
@@ -136,6 +166,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     po.add_argument("--out", default="out/pose", help="output folder (default out/pose)")
     po.set_defaults(handler=_pose)
+
+    gr = commands.add_parser("grasps", help="plan ranked collision-free grasps on an object")
+    gr.add_argument("--cloud", required=True, help="object region cloud with normals (PLY/PCD)")
+    gr.add_argument("--scene", default=None, help="whole scene cloud for collisions (PLY/PCD)")
+    gr.add_argument(
+        "--table-height", type=float, default=None, help="table plane z (m); default: no table"
+    )
+    gr.add_argument("--friction", type=float, default=0.5, help="friction coefficient (0.5)")
+    gr.add_argument("--out", default="out/grasps", help="output folder (default out/grasps)")
+    gr.set_defaults(handler=_grasps)
     return parser
 
 

@@ -1,0 +1,169 @@
+"""``plan_grasps``: SpectGRASP on an object region in its scene."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .. import _core
+from ..errors import EmptyInputError, NormalError, OutOfRangeError
+from ..point_cloud import PointCloud
+from .grasp_set import GraspSet
+from .gripper import ParallelJawGripper
+
+
+def plan_grasps(
+    obj: PointCloud,
+    scene: PointCloud | None = None,
+    gripper: ParallelJawGripper | None = None,
+    *,
+    table_height: float | None = None,
+    friction: float = 0.5,
+    bandwidth: int = 16,
+    correlation_threshold: float = 0.5,
+    rotations_about_axis: int = 12,
+    approach_distance: float = 0.10,
+    max_grasps: int = 0,
+    reachable_in: Any = None,
+    reachable_limit: int = 20,
+    **options: Any,
+) -> GraspSet:
+    """All collision-free force-closure grasps of ``obj`` in ``scene``, best first.
+
+    Args:
+        obj: the object region cloud (points with outward normals, world frame).
+        scene: the whole scene cloud (collisions are checked against all of it);
+            None: the object alone.
+        gripper: the gripper (default :meth:`ParallelJawGripper.pg70`).
+        table_height: height of a table plane ``z = table_height`` (world up
+            is ``+z``) that palm and fingers must stay above, also at the
+            pre-grasp pose; None: no table.
+        friction: Coulomb coefficient of the force-closure test.
+        bandwidth: BEGI / SO(3) bandwidth (power of two).
+        correlation_threshold: rotations above this fraction of the largest
+            correlation name the closing axes (``tc_r``).
+        rotations_about_axis: approach directions tried about each closing axis.
+        approach_distance: straight approach along the hand's ``z`` (m) that
+            must be clear, and the pre-grasp offset for ``reachable_in``.
+        max_grasps: keep at most this many (0: all).
+        reachable_in: a simulated :class:`~spectele.cell.Cell`: keep only grasps
+            whose pre-grasp and grasp poses the arm reaches (see
+            :func:`~spectele.grasp.keep_reachable`), checked best first until
+            ``reachable_limit`` are found.
+        options: further planner settings (``slide_step``, ``max_slides``,
+            ``pad_margin``, ``contact_tolerance``, ``pregrasp_margin``,
+            ``reject_foreign_between_pads``, ``object_tolerance``,
+            ``locomo_radius``, ``locomo_sigma``, ``merge_distance``,
+            ``merge_angle``, ``collision_cell``).
+
+    Returns:
+        A :class:`GraspSet`; when empty, ``reason`` says why (e.g. the object is
+        wider than the gripper opens everywhere).
+
+    Raises:
+        NormalError: ``obj`` has no normals (a plain array was given).
+        EmptyInputError: ``obj`` has no points.
+        OutOfRangeError, BandwidthError, ShapeError: on bad settings.
+    """
+    if not isinstance(obj, PointCloud):
+        if isinstance(obj, np.ndarray | list | tuple):
+            raise NormalError(
+                "plan_grasps needs surface normals: pass a PointCloud(points, normals), "
+                "not a bare array of points (estimate normals with "
+                "spectele.cloud_ops.estimate_normals if the scan has none)"
+            )
+        raise NormalError(f"obj must be a PointCloud with normals, got {type(obj).__name__}")
+    if len(obj) == 0:
+        raise EmptyInputError("the object region is empty")
+    if scene is not None and not isinstance(scene, PointCloud):
+        raise OutOfRangeError(f"scene must be a PointCloud or None, got {type(scene).__name__}")
+    g = gripper if gripper is not None else ParallelJawGripper.pg70()
+    if not isinstance(g, ParallelJawGripper):
+        raise OutOfRangeError(f"gripper must be a ParallelJawGripper, got {type(g).__name__}")
+    table = None
+    if table_height is not None:
+        if not np.isfinite(table_height):
+            raise OutOfRangeError(f"table_height must be finite, got {table_height}")
+        table = ((0.0, 0.0, 1.0), float(table_height))
+    known = {
+        "slide_step",
+        "max_slides",
+        "pad_margin",
+        "contact_tolerance",
+        "pregrasp_margin",
+        "reject_foreign_between_pads",
+        "object_tolerance",
+        "locomo_radius",
+        "locomo_sigma",
+        "merge_distance",
+        "merge_angle",
+        "collision_cell",
+    }
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise OutOfRangeError(
+            f"unknown planner options {unknown}; accepted: {', '.join(sorted(known))}"
+        )
+    for name, value in (
+        ("bandwidth", bandwidth),
+        ("rotations_about_axis", rotations_about_axis),
+        ("max_grasps", max_grasps),
+    ):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+            raise OutOfRangeError(f"{name} must be a non-negative integer, got {value!r}")
+    poses, widths, scores, contacts, normals, reason, stats = _core.plan_grasps(
+        obj.points,
+        obj.normals,
+        None if scene is None else scene.points,
+        g.as_tuple(),
+        table,
+        bandwidth=int(bandwidth),
+        correlation_threshold=float(correlation_threshold),
+        rotations_about_axis=int(rotations_about_axis),
+        friction=float(friction),
+        approach_distance=float(approach_distance),
+        max_grasps=int(max_grasps),
+        **options,
+    )
+    grasps = GraspSet(poses, widths, scores, contacts, normals, reason, stats)
+    if reachable_in is not None:
+        from .reach import keep_reachable
+
+        grasps = keep_reachable(
+            grasps, reachable_in, approach_distance=approach_distance, limit=reachable_limit
+        )
+    return grasps
+
+
+def check_grasp(
+    scene: PointCloud,
+    T_world_tcp: Any,
+    width: float,
+    gripper: ParallelJawGripper | None = None,
+    *,
+    table_height: float | None = None,
+    approach_distance: float = 0.10,
+    contact_tolerance: float = 0.001,
+    pregrasp_margin: float = 0.01,
+) -> dict[str, bool]:
+    """Which parts of a grasp collide with ``scene`` (brute force over every point):
+    ``palm``, ``finger0``, ``finger1``, ``table`` (see the planner's collision model)."""
+    g = gripper if gripper is not None else ParallelJawGripper.pg70()
+    table = None if table_height is None else ((0.0, 0.0, 1.0), float(table_height))
+    T = np.ascontiguousarray(T_world_tcp, dtype=np.float64)
+    palm, f0, f1, _, on_table = _core.check_grasp(
+        scene.points,
+        T,
+        float(width),
+        g.as_tuple(),
+        table,
+        None,
+        contact_tolerance=contact_tolerance,
+        pregrasp_margin=pregrasp_margin,
+        approach_distance=approach_distance,
+    )
+    return {"palm": palm, "finger0": f0, "finger1": f1, "table": on_table}
+
+
+__all__ = ["check_grasp", "plan_grasps"]
