@@ -162,7 +162,13 @@ class GraspSet:
         keys = [str(k) for k in arrays.get("stats_keys", [])]
         values = [int(v) for v in arrays.get("stats_values", [])]
         return cls(
-            *(arrays[k] for k in needed), reason=reason, stats=dict(zip(keys, values, strict=True))
+            arrays["poses"],
+            arrays["widths"],
+            arrays["scores"],
+            arrays["contacts"],
+            arrays["normals"],
+            reason=reason,
+            stats=dict(zip(keys, values, strict=True)),
         )
 
 
