@@ -13,7 +13,12 @@ BENCHES = Path(__file__).resolve().parents[1] / "benches"
 
 
 @pytest.mark.parametrize(
-    "script, args", [("spectral.py", ["--quick"]), ("acquisition.py", ["--seeds", "1"])]
+    "script, args",
+    [
+        ("spectral.py", ["--quick"]),
+        ("acquisition.py", ["--seeds", "1"]),
+        ("grasp_generation.py", ["--quick", "--repeats", "1"]),
+    ],
 )
 def test_benchmark_runs_and_reports_its_target(script: str, args: list[str]) -> None:
     out = subprocess.run(
