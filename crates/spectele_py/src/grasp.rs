@@ -54,8 +54,8 @@ fn table_of(py: Python<'_>, table: Option<TableTuple>) -> PyResult<Option<TableP
 #[pyfunction]
 #[pyo3(signature = (
     object_points, object_normals, scene_points, gripper, table=None, *, bandwidth=16,
-    correlation_threshold=0.5, rotations_about_axis=12, friction=0.5, slide_step=0.01,
-    max_slides=3, pad_margin=0.002, contact_tolerance=0.001, pregrasp_margin=0.01,
+    correlation_threshold=0.5, rotations_about_axis=24, friction=0.5, slide_step=0.005,
+    max_slides=10, pad_margin=0.002, contact_tolerance=0.001, pregrasp_margin=0.01,
     approach_distance=0.1, reject_foreign_between_pads=true, object_tolerance=0.002,
     locomo_radius=0.008, locomo_sigma=0.3, merge_distance=0.002, merge_angle=0.08726646259971647,
     collision_cell=0.004, max_grasps=0

@@ -22,7 +22,7 @@ def plan_grasps(
     friction: float = 0.5,
     bandwidth: int = 16,
     correlation_threshold: float = 0.5,
-    rotations_about_axis: int = 12,
+    rotations_about_axis: int = 24,
     approach_distance: float = 0.10,
     max_grasps: int = 0,
     reachable_in: Any = None,

@@ -75,10 +75,10 @@ impl Default for GraspOptions {
         Self {
             bandwidth: 16,
             correlation_threshold: 0.5,
-            rotations_about_axis: 12,
+            rotations_about_axis: 24,
             friction: 0.5,
-            slide_step: 0.01,
-            max_slides: 3,
+            slide_step: 0.005,
+            max_slides: 10,
             pad_margin: 0.002,
             contact_tolerance: 0.001,
             pregrasp_margin: 0.01,
