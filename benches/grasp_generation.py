@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import spectele as st
@@ -35,7 +36,7 @@ PAPER = [
 
 def object_cloud(folder: Path, spacing: float) -> st.PointCloud:
     """The mesh surface sampled about every ``spacing`` metres, with normals."""
-    mesh = trimesh.load(folder / "mesh.ply", force="mesh")
+    mesh: Any = trimesh.load(folder / "mesh.ply", force="mesh")
     dense = st.PointCloud.from_mesh(mesh, n_points=int(4 * mesh.area / spacing**2), seed=0)
     points, normals, _ = voxel_downsample(dense.points, spacing, dense.normals)
     assert normals is not None

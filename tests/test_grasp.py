@@ -16,7 +16,12 @@ YCB = Path(__file__).resolve().parents[2] / "shared" / "data" / "ycb"
 BOX = (0.04, 0.06, 0.10)
 
 
-def box_cloud(extents: tuple[float, float, float], centre=(0.0, 0.0, 0.0), n=6000, seed=0):
+def box_cloud(
+    extents: tuple[float, float, float],
+    centre: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    n: int = 6000,
+    seed: int = 0,
+) -> st.PointCloud:
     mesh = trimesh.creation.box(extents=extents)
     mesh.apply_translation(centre)
     return st.PointCloud.from_mesh(mesh, n_points=n, seed=seed)
@@ -28,7 +33,9 @@ def box_grasps() -> tuple[st.PointCloud, st.GraspSet]:
     return cloud, st.plan_grasps(cloud)
 
 
-def test_a_box_is_grasped_across_opposite_faces(box_grasps) -> None:
+def test_a_box_is_grasped_across_opposite_faces(
+    box_grasps: tuple[st.PointCloud, st.GraspSet],
+) -> None:
     _, grasps = box_grasps
     assert len(grasps) > 100
     n = grasps.normals
@@ -49,7 +56,7 @@ def test_a_box_is_grasped_across_opposite_faces(box_grasps) -> None:
     assert np.allclose(np.linalg.norm(gap, axis=1), grasps.widths, atol=0.004)
 
 
-def test_flat_patches_outrank_edges(box_grasps) -> None:
+def test_flat_patches_outrank_edges(box_grasps: tuple[st.PointCloud, st.GraspSet]) -> None:
     _, grasps = box_grasps
     half = np.array(BOX) / 2
     # Distance of each contact to the nearest edge of its face.
@@ -66,7 +73,7 @@ def test_flat_patches_outrank_edges(box_grasps) -> None:
     assert grasps.scores[0] > 0.9 and np.all(np.diff(grasps.scores) <= 0)
 
 
-def test_scores_and_widths_within_range(box_grasps) -> None:
+def test_scores_and_widths_within_range(box_grasps: tuple[st.PointCloud, st.GraspSet]) -> None:
     _, grasps = box_grasps
     g = st.ParallelJawGripper.pg70()
     assert np.all((grasps.scores >= 0) & (grasps.scores <= 1))
@@ -96,7 +103,7 @@ def test_no_returned_grasp_collides_with_the_scene() -> None:
     assert any(hits)
 
 
-def test_same_input_same_grasps(box_grasps) -> None:
+def test_same_input_same_grasps(box_grasps: tuple[st.PointCloud, st.GraspSet]) -> None:
     cloud, grasps = box_grasps
     again = st.plan_grasps(cloud)
     assert np.array_equal(grasps.poses, again.poses)
@@ -104,7 +111,9 @@ def test_same_input_same_grasps(box_grasps) -> None:
     assert np.array_equal(grasps.contacts, again.contacts)
 
 
-def test_npz_round_trip_and_top(tmp_path: Path, box_grasps) -> None:
+def test_npz_round_trip_and_top(
+    tmp_path: Path, box_grasps: tuple[st.PointCloud, st.GraspSet]
+) -> None:
     _, grasps = box_grasps
     grasps.save(tmp_path / "g.npz")
     loaded = st.GraspSet.load(tmp_path / "g.npz")
@@ -141,7 +150,9 @@ def test_bad_input_raises_clear_errors() -> None:
         st.plan_grasps(cloud, bandwidth=12)
 
 
-def test_a_smaller_gripper_cannot_take_the_wide_face(box_grasps) -> None:
+def test_a_smaller_gripper_cannot_take_the_wide_face(
+    box_grasps: tuple[st.PointCloud, st.GraspSet],
+) -> None:
     cloud, _ = box_grasps
     small = st.ParallelJawGripper(max_opening=0.05, palm_size=(0.06, 0.08, 0.05))
     grasps = st.plan_grasps(cloud, gripper=small)
