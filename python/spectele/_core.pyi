@@ -98,6 +98,7 @@ def plan_grasps(
     friction: float = 0.5,
     slide_step: float = 0.005,
     max_slides: int = 10,
+    max_side_slides: int = 3,
     pad_margin: float = 0.002,
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,

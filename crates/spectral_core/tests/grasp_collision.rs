@@ -38,7 +38,7 @@ fn grid_agrees_with_brute_force() {
             rng.gen_range(-1.0..1.0),
         ]);
         for axes in orientations_about(axis, 3) {
-            grid.rebuild(&scene, &foreign, &axes);
+            grid.rebuild(&scene, &foreign, &axes, HandFrameGrid::everything());
             for _ in 0..30 {
                 let tcp = [0, 1, 2].map(|_| rng.gen_range(-0.15..0.15));
                 let width = rng.gen_range(0.0..0.068);

@@ -52,6 +52,7 @@ def plan_grasps(
             :func:`~spectele.grasp.keep_reachable`), checked best first until
             ``reachable_limit`` are found.
         options: further planner settings (``slide_step``, ``max_slides``,
+            ``max_side_slides``,
             ``pad_margin``, ``contact_tolerance``, ``pregrasp_margin``,
             ``reject_foreign_between_pads``, ``object_tolerance``,
             ``locomo_radius``, ``locomo_sigma``, ``merge_distance``,
@@ -89,6 +90,7 @@ def plan_grasps(
     known = {
         "slide_step",
         "max_slides",
+        "max_side_slides",
         "pad_margin",
         "contact_tolerance",
         "pregrasp_margin",

@@ -137,27 +137,39 @@ pub fn cell_direction(cell: usize, bandwidth: usize) -> Vec3 {
 /// Hand axes `[x, y, z]` with closing axis `y = closing` (unit) and the
 /// approach `z` turned about it through `steps` equal angles.
 pub fn orientations_about(closing: Vec3, steps: usize) -> Vec<[Vec3; 3]> {
-    // A reference approach perpendicular to the axis, from the world axis least aligned with it.
+    let (first, second) = closing_basis(closing);
+    (0..steps)
+        .map(|k| {
+            let (s, c) = approach_angle(k, steps).sin_cos();
+            frame_about(closing, first, second, c, s)
+        })
+        .collect()
+}
+
+/// Two unit vectors completing unit `closing` to a right-handed frame: a
+/// reference approach `first` (from the world axis least aligned with the
+/// closing axis) and `second = closing x first`.
+pub fn closing_basis(closing: Vec3) -> (Vec3, Vec3) {
     let least = (0..3)
         .min_by(|&a, &b| closing[a].abs().total_cmp(&closing[b].abs()))
         .unwrap_or(0);
     let mut e = [0.0; 3];
     e[least] = 1.0;
     let first = normalize(cross(closing, e));
-    let second = cross(closing, first);
-    (0..steps)
-        .map(|k| {
-            let angle = std::f64::consts::TAU * k as f64 / steps as f64;
-            let (s, c) = angle.sin_cos();
-            let z = [
-                c * first[0] + s * second[0],
-                c * first[1] + s * second[1],
-                c * first[2] + s * second[2],
-            ];
-            let x = cross(closing, z);
-            [x, closing, z]
-        })
-        .collect()
+    (first, cross(closing, first))
+}
+
+/// The angle of approach step `k` of `steps` about the closing axis.
+pub fn approach_angle(k: usize, steps: usize) -> f64 {
+    std::f64::consts::TAU * k as f64 / steps as f64
+}
+
+/// Hand axes with `y = closing` and `z = c first + s second` (`c`, `s` the
+/// cosine and sine of the approach angle), so `x = c second - s first`.
+pub fn frame_about(closing: Vec3, first: Vec3, second: Vec3, c: f64, s: f64) -> [Vec3; 3] {
+    let z = [0, 1, 2].map(|i| c * first[i] + s * second[i]);
+    let x = [0, 1, 2].map(|i| c * second[i] - s * first[i]);
+    [x, closing, z]
 }
 
 #[cfg(test)]

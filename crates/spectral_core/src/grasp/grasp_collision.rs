@@ -278,6 +278,7 @@ pub struct HandFrameGrid {
     min_z: Vec<f64>,
     max_z: Vec<f64>,
     min_z_foreign: Vec<f64>,
+    /// Scene index of each kept point while rebuilding.
     scratch_cells: Vec<u32>,
     scratch_rotated: Vec<Vec3>,
 }
@@ -303,19 +304,46 @@ impl HandFrameGrid {
     }
 
     /// Re-bins `scene` (world frame) for the hand axes `axes`; `foreign` as in
-    /// [`check_grasp`] (empty: no foreign points).
-    pub fn rebuild(&mut self, scene: &[Vec3], foreign: &[bool], axes: &[Vec3; 3]) {
-        let n = scene.len();
+    /// [`check_grasp`] (empty: no foreign points). Only points whose hand
+    /// `(x, y)` lie in `window` (lower and upper corners) are kept: the caller
+    /// promises that no query reaches outside it.
+    pub fn rebuild(
+        &mut self,
+        scene: &[Vec3],
+        foreign: &[bool],
+        axes: &[Vec3; 3],
+        window: ([f64; 2], [f64; 2]),
+    ) {
+        self.rebuild_from(scene.len(), foreign, window, |i| to_frame(axes, scene[i]));
+    }
+
+    /// As [`HandFrameGrid::rebuild`], with the hand-frame coordinates of scene
+    /// point `i` given by `hand(i)` (e.g. from projections shared by several
+    /// orientations).
+    pub fn rebuild_from(
+        &mut self,
+        count: usize,
+        foreign: &[bool],
+        window: ([f64; 2], [f64; 2]),
+        hand: impl Fn(usize) -> Vec3,
+    ) {
+        let (wlo, whi) = window;
         self.scratch_rotated.clear();
-        self.scratch_rotated
-            .extend(scene.iter().map(|&p| to_frame(axes, p)));
+        self.scratch_cells.clear();
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for q in &self.scratch_rotated {
-            for i in 0..2 {
-                lo[i] = lo[i].min(q[i]);
-                hi[i] = hi[i].max(q[i]);
+        for i in 0..count {
+            let q = hand(i);
+            if q[0] < wlo[0] || q[0] > whi[0] || q[1] < wlo[1] || q[1] > whi[1] {
+                continue;
             }
+            for k in 0..2 {
+                lo[k] = lo[k].min(q[k]);
+                hi[k] = hi[k].max(q[k]);
+            }
+            self.scratch_rotated.push(q);
+            self.scratch_cells.push(i as u32);
         }
+        let n = self.scratch_rotated.len();
         if n == 0 {
             lo = [0.0; 2];
             hi = [0.0; 2];
@@ -325,15 +353,15 @@ impl HandFrameGrid {
         self.nx = ((hi[0] - lo[0]) / h) as usize + 1;
         self.ny = ((hi[1] - lo[1]) / h) as usize + 1;
         let cells = self.nx * self.ny;
-        self.scratch_cells.clear();
         self.start.clear();
         self.start.resize(cells + 1, 0);
-        for q in &self.scratch_rotated {
+        let cell_of = |q: &Vec3| {
             let ix = (((q[0] - lo[0]) / h) as usize).min(self.nx - 1);
             let iy = (((q[1] - lo[1]) / h) as usize).min(self.ny - 1);
-            let c = (iy * self.nx + ix) as u32;
-            self.scratch_cells.push(c);
-            self.start[c as usize + 1] += 1;
+            iy * self.nx + ix
+        };
+        for q in &self.scratch_rotated {
+            self.start[cell_of(q) + 1] += 1;
         }
         for c in 0..cells {
             self.start[c + 1] += self.start[c];
@@ -351,14 +379,14 @@ impl HandFrameGrid {
         self.min_z_foreign.clear();
         self.min_z_foreign.resize(cells, f64::INFINITY);
         // Fill each cell from its start (start[c] is advanced, then restored).
-        for (i, &c) in self.scratch_cells.iter().enumerate() {
-            let c = c as usize;
+        for (k, q) in self.scratch_rotated.iter().enumerate() {
+            let c = cell_of(q);
             let slot = self.start[c] as usize;
             self.start[c] += 1;
-            let q = self.scratch_rotated[i];
-            self.points[slot] = q;
-            self.index[slot] = i as u32;
-            let is_foreign = foreign.get(i).copied().unwrap_or(false);
+            let original = self.scratch_cells[k];
+            self.points[slot] = *q;
+            self.index[slot] = original;
+            let is_foreign = foreign.get(original as usize).copied().unwrap_or(false);
             self.foreign[slot] = is_foreign;
             self.min_z[c] = self.min_z[c].min(q[2]);
             self.max_z[c] = self.max_z[c].max(q[2]);
@@ -370,6 +398,11 @@ impl HandFrameGrid {
             self.start[c] = self.start[c - 1];
         }
         self.start[0] = 0;
+    }
+
+    /// A window that keeps every point ([`HandFrameGrid::rebuild`]).
+    pub fn everything() -> ([f64; 2], [f64; 2]) {
+        ([f64::NEG_INFINITY; 2], [f64::INFINITY; 2])
     }
 
     /// Cell index range `[first, last]` along axis `axis` covering `[lo, hi]`, if any.
@@ -424,10 +457,21 @@ impl HandFrameGrid {
             return f64::INFINITY;
         };
         let mut best = f64::INFINITY;
+        let h = self.cell;
+        // Cells wholly inside the footprint answer from their nearest z alone.
+        let inside = |i: usize, axis: usize| {
+            let a = self.origin[axis] + i as f64 * h;
+            a >= lo[axis] && a + h <= hi[axis]
+        };
         for iy in iy0..=iy1 {
             let row = iy * self.nx;
-            for c in row + ix0..=row + ix1 {
+            let row_inside = inside(iy, 1);
+            for (ix, c) in (ix0..=ix1).zip(row + ix0..=row + ix1) {
                 if self.max_z[c] < z_floor || self.min_z[c] >= best {
+                    continue;
+                }
+                if row_inside && self.min_z[c] >= z_floor && inside(ix, 0) {
+                    best = self.min_z[c];
                     continue;
                 }
                 for k in self.start[c] as usize..self.start[c + 1] as usize {

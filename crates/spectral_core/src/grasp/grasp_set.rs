@@ -1,6 +1,7 @@
 //! Grasps as the planner returns them, and the merging of near-duplicates.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use super::vec3::{sub, Vec3};
 
@@ -36,6 +37,37 @@ impl Grasp {
     }
 }
 
+/// A fast hasher for small integer keys (grid cells): multiply-rotate mixing.
+#[derive(Default, Clone, Copy)]
+pub struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+
+    fn write_usize(&mut self, v: usize) {
+        self.write_u64(v as u64);
+    }
+}
+
+/// A map keyed by grid cells.
+pub type CellMap<K, V> = HashMap<K, V, BuildHasherDefault<CellHasher>>;
+
 /// Cosine of the rotation angle between two hand frames, taking the jaw
 /// symmetry into account (a turn of pi about the approach axis swaps the
 /// fingers of the same physical grasp).
@@ -57,33 +89,34 @@ pub fn merge_and_sort(mut grasps: Vec<Grasp>, distance: f64, angle: f64) -> Vec<
         return grasps;
     }
     let cos_limit = angle.cos();
-    let key = |p: Vec3| {
-        [
-            (p[0] / distance).floor() as i64,
-            (p[1] / distance).floor() as i64,
-            (p[2] / distance).floor() as i64,
-        ]
-    };
-    let mut buckets: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    // Buckets of twice the distance: a ball of that radius meets at most two
+    // buckets along each axis, the point's own and the nearer neighbour.
+    let size = 2.0 * distance;
+    let mut buckets: CellMap<[i64; 3], Vec<usize>> = CellMap::default();
     let mut kept: Vec<Grasp> = Vec::with_capacity(grasps.len());
     let d2 = distance * distance;
     for g in grasps {
-        let k = key(g.tcp);
+        let scaled = g.tcp.map(|v| v / size);
+        let k = scaled.map(|v| v.floor() as i64);
+        let side = [0, 1, 2].map(|i| {
+            if scaled[i] - (k[i] as f64) < 0.5 {
+                -1
+            } else {
+                1
+            }
+        });
         let mut duplicate = false;
-        'search: for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    if let Some(list) = buckets.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
-                        for &i in list {
-                            let o = &kept[i];
-                            let e = sub(o.tcp, g.tcp);
-                            if e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < d2
-                                && cos_rotation_angle(&o.axes, &g.axes) > cos_limit
-                            {
-                                duplicate = true;
-                                break 'search;
-                            }
-                        }
+        'search: for corner in 0..8 {
+            let cell = [0, 1, 2].map(|i| k[i] + if corner >> i & 1 == 1 { side[i] } else { 0 });
+            if let Some(list) = buckets.get(&cell) {
+                for &i in list {
+                    let o = &kept[i];
+                    let e = sub(o.tcp, g.tcp);
+                    if e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < d2
+                        && cos_rotation_angle(&o.axes, &g.axes) > cos_limit
+                    {
+                        duplicate = true;
+                        break 'search;
                     }
                 }
             }

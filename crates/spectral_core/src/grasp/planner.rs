@@ -16,14 +16,14 @@
 //!    ([`super::grasp_collision`]).
 //! 5. Near-duplicates are merged and the set is sorted by score.
 
-use std::collections::HashMap;
-
 use rayon::prelude::*;
 
 use super::force_closure::{antipodal, FrictionCone};
-use super::grasp_candidates::{cell_direction, closing_cell_pairs, orientations_about};
+use super::grasp_candidates::{
+    approach_angle, cell_direction, closing_basis, closing_cell_pairs, frame_about,
+};
 use super::grasp_collision::{CollisionModel, HandFrameGrid, TablePlane};
-use super::grasp_set::{merge_and_sort, Grasp};
+use super::grasp_set::{merge_and_sort, CellMap, Grasp};
 use super::gripper::HandBox;
 use super::gripper::ParallelJawGripper;
 use super::locomo::{surface_shifts, PadShifts};
@@ -43,10 +43,13 @@ pub struct GraspOptions {
     pub rotations_about_axis: usize,
     /// Coulomb friction coefficient at the contacts.
     pub friction: f64,
-    /// Step of the pad slide along the approach axis (m).
+    /// Smallest step of the pad slide along the approach axis (m); the slides
+    /// spread evenly over the whole range the pads allow.
     pub slide_step: f64,
-    /// Most slides per contact pair.
+    /// Most slides along the approach axis per contact pair.
     pub max_slides: usize,
+    /// Most sideways slides (across the pad width) per contact pair.
+    pub max_side_slides: usize,
     /// Contacts stay this far inside the pad borders (m).
     pub pad_margin: f64,
     /// See [`CollisionModel`].
@@ -79,6 +82,7 @@ impl Default for GraspOptions {
             friction: 0.5,
             slide_step: 0.005,
             max_slides: 10,
+            max_side_slides: 3,
             pad_margin: 0.002,
             contact_tolerance: 0.001,
             pregrasp_margin: 0.01,
@@ -108,6 +112,9 @@ pub struct PlanStats {
     pub merged: usize,
     /// Candidates rejected by the table, a finger, the palm, another object between the pads.
     pub rejected: [usize; 4],
+    /// Settled poses dropped: no contact under a pad, width out of range, a
+    /// contact patch on another object (or with cancelling normals), no force closure.
+    pub unsettled: [usize; 4],
 }
 
 /// The planner's answer: grasps best first, and why there are none when empty.
@@ -116,6 +123,15 @@ pub struct GraspPlan {
     pub grasps: Vec<Grasp>,
     pub reason: Option<String>,
     pub stats: PlanStats,
+}
+
+/// Why a seed pose did not settle into a candidate (the discriminant counts them).
+#[derive(Debug, Clone, Copy)]
+enum Settle {
+    NoContact = 0,
+    Width = 1,
+    Patch = 2,
+    ForceClosure = 3,
 }
 
 /// One wrist pose before the collision check: the contacts are indices of
@@ -175,10 +191,10 @@ fn check_options(o: &GraspOptions, gripper: &ParallelJawGripper) -> Result<()> {
             got: o.rotations_about_axis.to_string(),
         });
     }
-    if o.max_slides == 0 {
+    if o.max_slides == 0 || o.max_side_slides == 0 {
         return Err(SpectralError::OutOfRange {
-            what: "max_slides",
-            accepted: "an integer >= 1".into(),
+            what: "max_slides and max_side_slides",
+            accepted: "integers >= 1".into(),
             got: "0".into(),
         });
     }
@@ -307,19 +323,7 @@ pub fn plan_grasps(
         options.locomo_radius,
     );
 
-    let orientations: Vec<([Vec3; 3], usize)> = pairs
-        .iter()
-        .enumerate()
-        .flat_map(|(k, p)| {
-            orientations_about(
-                closing_axis(&begi, &opposite, &normals, p.cell, options.bandwidth),
-                options.rotations_about_axis,
-            )
-            .into_iter()
-            .map(move |axes| (axes, k))
-        })
-        .collect();
-    stats.orientations = orientations.len();
+    stats.orientations = pairs.len() * options.rotations_about_axis;
 
     let width_range = (gripper.min_opening.max(1e-4), model.max_width());
     let context = Context {
@@ -337,23 +341,48 @@ pub fn plan_grasps(
         foreign: &foreign,
         check_foreign,
     };
-    let per_orientation: Vec<(Vec<Grasp>, usize, usize, [usize; 4])> = orientations
+    // Per cell pair (in parallel): the scene projected once on the closing
+    // axis and its perpendicular basis, then each approach about the axis.
+    let steps = options.rotations_about_axis;
+    let per_orientation: Vec<(Vec<Grasp>, usize, usize, [usize; 8])> = pairs
         .par_iter()
         .map_init(
-            || HandFrameGrid::new(options.collision_cell),
-            |grid, (axes, pair)| {
-                let p = &pairs[*pair];
+            || (HandFrameGrid::new(options.collision_cell), Vec::new()),
+            |(grid, projected), p| {
                 fn points(m: &Begi, c: usize) -> &[usize] {
                     &m.point_indices[m.cell_start[c]..m.cell_start[c + 1]]
                 }
-                context.orientation(grid, axes, points(&begi, p.cell), points(&opposite, p.cell))
+                let closing = closing_axis(&begi, &opposite, &normals, p.cell, options.bandwidth);
+                let (first, second) = closing_basis(closing);
+                let mut projection = Projection {
+                    closing,
+                    first,
+                    second,
+                    values: projected,
+                    ready: false,
+                };
+                (0..steps)
+                    .map(|k| {
+                        let (s, c) = approach_angle(k, steps).sin_cos();
+                        let axes = frame_about(closing, first, second, c, s);
+                        context.orientation(
+                            grid,
+                            &mut projection,
+                            (&axes, c, s),
+                            points(&begi, p.cell),
+                            points(&opposite, p.cell),
+                        )
+                    })
+                    .collect::<Vec<_>>()
             },
         )
+        .flatten_iter()
         .collect();
     let mut grasps = Vec::new();
     for (list, n_pairs, n_candidates, rejected) in per_orientation {
-        for (total, r) in stats.rejected.iter_mut().zip(rejected) {
-            *total += r;
+        for k in 0..4 {
+            stats.rejected[k] += rejected[k];
+            stats.unsettled[k] += rejected[4 + k];
         }
         stats.contact_pairs += n_pairs;
         stats.candidates += n_candidates;
@@ -402,6 +431,34 @@ struct Context<'a> {
     check_foreign: bool,
 }
 
+/// The scene projected on a closing axis's basis: `(first, second, closing)`
+/// coordinates of every point, filled on first use.
+struct Projection<'a> {
+    closing: Vec3,
+    first: Vec3,
+    second: Vec3,
+    values: &'a mut Vec<Vec3>,
+    ready: bool,
+}
+
+impl Projection<'_> {
+    fn fill(&mut self, scene: &[Vec3]) {
+        if self.ready {
+            return;
+        }
+        let (e1, e2, d) = (self.first, self.second, self.closing);
+        self.values.clear();
+        self.values.extend(scene.iter().map(|&p| {
+            [
+                super::vec3::dot(p, e1),
+                super::vec3::dot(p, e2),
+                super::vec3::dot(p, d),
+            ]
+        }));
+        self.ready = true;
+    }
+}
+
 /// A contact candidate in the hand frame.
 #[derive(Clone, Copy)]
 struct HandPoint {
@@ -416,10 +473,11 @@ impl Context<'_> {
     fn orientation(
         &self,
         grid: &mut HandFrameGrid,
-        axes: &[Vec3; 3],
+        projection: &mut Projection<'_>,
+        (axes, c, s): (&[Vec3; 3], f64, f64),
         finger0: &[usize],
         finger1: &[usize],
-    ) -> (Vec<Grasp>, usize, usize, [usize; 4]) {
+    ) -> (Vec<Grasp>, usize, usize, [usize; 8]) {
         let to_hand = |&i: &usize| HandPoint {
             index: i,
             p: to_frame(axes, self.object_points[i]),
@@ -429,22 +487,56 @@ impl Context<'_> {
         let b: Vec<HandPoint> = finger1.iter().map(to_hand).collect();
         let pairs = self.contact_pairs(&a, &b);
         if pairs.is_empty() {
-            return (Vec::new(), 0, 0, [0; 4]);
+            return (Vec::new(), 0, 0, [0; 8]);
         }
         let seeds = self.wrist_poses(&a, &b, &pairs, axes);
-        grid.rebuild(self.scene, self.foreign, axes);
-        let mut settled: HashMap<[i64; 3], Candidate> = HashMap::new();
+        // Only scene points across the approach axis from some seed can touch the hand.
+        let [px, py, _] = self.gripper.palm_size;
+        let reach_y = 0.5 * (py + self.gripper.max_opening) + self.gripper.pad_thickness;
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for (seed, _) in &seeds {
+            for k in 0..2 {
+                lo[k] = lo[k].min(seed.tcp_hand[k]);
+                hi[k] = hi[k].max(seed.tcp_hand[k]);
+            }
+        }
+        let window = (
+            [lo[0] - 0.5 * px, lo[1] - reach_y],
+            [hi[0] + 0.5 * px, hi[1] + reach_y],
+        );
+        projection.fill(self.scene);
+        let values = &projection.values;
+        grid.rebuild_from(self.scene.len(), self.foreign, window, |i| {
+            let [u, v, y] = values[i];
+            [c * v - s * u, y, c * u + s * v]
+        });
+        let mut settled: CellMap<[i64; 3], Candidate> = CellMap::default();
+        let mut unsettled = [0usize; 4];
         for (seed, z_lo) in &seeds {
+            // From the deepest pose the palm allows to the shallowest that keeps
+            // the seed on the pads, evenly, at least a slide step apart.
             let top = self.deepest(grid, seed);
-            for s in 0..self.options.max_slides {
-                let z = top - s as f64 * self.options.slide_step;
+            let slides = self.options.max_slides;
+            let step = if slides > 1 {
+                self.options
+                    .slide_step
+                    .max((top - z_lo) / (slides - 1) as f64)
+            } else {
+                f64::INFINITY
+            };
+            for s in 0..slides {
+                let z = top - s as f64 * step;
                 if z < z_lo - 1e-12 {
                     break;
                 }
                 let mut slid = *seed;
                 slid.tcp_hand[2] = z;
-                let Some(c) = self.settle(grid, &slid, &a, &b, axes) else {
-                    continue;
+                let c = match self.settle(grid, &slid, &a, &b, axes) {
+                    Ok(c) => c,
+                    Err(why) => {
+                        unsettled[why as usize] += 1;
+                        continue;
+                    }
                 };
                 settled
                     .entry(c.key)
@@ -481,7 +573,10 @@ impl Context<'_> {
                 normals: c.normals.map(|n| from_frame(axes, n)),
             });
         }
-        (out, pairs.len(), n_candidates, rejected)
+        let mut counts = [0usize; 8];
+        counts[..4].copy_from_slice(&rejected);
+        counts[4..].copy_from_slice(&unsettled);
+        (out, pairs.len(), n_candidates, counts)
     }
 
     /// The object point of scene point `s` (settled contacts are object points).
@@ -500,7 +595,7 @@ impl Context<'_> {
         a: &[HandPoint],
         b: &[HandPoint],
         axes: &[Vec3; 3],
-    ) -> Option<Candidate> {
+    ) -> std::result::Result<Candidate, Settle> {
         let g = self.gripper;
         let (hw, hl) = (0.5 * g.pad_width, 0.5 * g.pad_length);
         let [x, y, z] = seed.tcp_hand;
@@ -510,22 +605,36 @@ impl Context<'_> {
             lo: [x - hw, y0, z - hl],
             hi: [x + hw, y1, z + hl],
         };
-        let (e0, _) = grid.extreme_y(&column(sb.p[1], y + reach), true)?;
-        let (e1, _) = grid.extreme_y(&column(y - reach, sa.p[1]), false)?;
+        let (e0, _) = grid
+            .extreme_y(&column(sb.p[1], y + reach), true)
+            .ok_or(Settle::NoContact)?;
+        let (e1, _) = grid
+            .extreme_y(&column(y - reach, sa.p[1]), false)
+            .ok_or(Settle::NoContact)?;
         let width = e0[1] - e1[1];
         let (w_lo, w_hi) = self.width_range;
         if width < w_lo || width > w_hi {
-            return None;
+            return Err(Settle::Width);
         }
         // The contact patches: what lies within the tolerance of each pad.
+        // Force passes between the patches where they face each other most
+        // directly: the point of each nearest (across the closing axis) to the other.
         let depth = self.options.contact_tolerance;
-        let mut patch = Vec::new();
-        grid.points_in_box(&column(e0[1] - depth, e0[1]), &mut patch);
-        let (q0, n0, s0) = self.patch_contact(&patch, axes)?;
-        grid.points_in_box(&column(e1[1], e1[1] + depth), &mut patch);
-        let (q1, n1, s1) = self.patch_contact(&patch, axes)?;
+        let (mut patch0, mut patch1) = (Vec::new(), Vec::new());
+        grid.points_in_box(&column(e0[1] - depth, e0[1]), &mut patch0);
+        grid.points_in_box(&column(e1[1], e1[1] + depth), &mut patch1);
+        let n0 = self.patch_normal(&patch0, axes).ok_or(Settle::Patch)?;
+        let n1 = self.patch_normal(&patch1, axes).ok_or(Settle::Patch)?;
+        let centroid1 = scale(
+            patch1
+                .iter()
+                .fold([0.0; 3], |acc, (q, _)| super::vec3::add(acc, *q)),
+            1.0 / patch1.len() as f64,
+        );
+        let (q0, s0) = nearest_across(&patch0, centroid1).ok_or(Settle::Patch)?;
+        let (q1, s1) = nearest_across(&patch1, q0).ok_or(Settle::Patch)?;
         if !antipodal(self.cone, q0, n0, q1, n1, [0.0, 1.0, 0.0]) {
-            return None;
+            return Err(Settle::ForceClosure);
         }
         let (o0, o1) = (self.object_index(s0), self.object_index(s1));
         let centre = 0.5 * (e0[1] + e1[1]);
@@ -537,7 +646,7 @@ impl Context<'_> {
                 .probability(to_frame(axes, self.shifts[o1]), q1[0] - x, q1[2] - z);
         let tcp_hand = [x, centre, z];
         let cell = self.options.merge_distance.max(1e-4);
-        Some(Candidate {
+        Ok(Candidate {
             key: [0, 1, 2].map(|i| (tcp_hand[i] / cell).floor() as i64),
             tcp_hand,
             width,
@@ -548,40 +657,15 @@ impl Context<'_> {
         })
     }
 
-    /// The contact of a patch (hand frame): its centroid, its mean object
-    /// normal, and the scene index of its point nearest the centroid. None if
-    /// a point of the patch belongs to another object, or the normals cancel.
-    fn patch_contact(
-        &self,
-        patch: &[(Vec3, usize)],
-        axes: &[Vec3; 3],
-    ) -> Option<(Vec3, Vec3, usize)> {
-        if patch.is_empty() {
-            return None;
+    /// The mean object normal of a contact patch (hand frame); None if a
+    /// point of the patch belongs to another object or the normals cancel.
+    fn patch_normal(&self, patch: &[(Vec3, usize)], axes: &[Vec3; 3]) -> Option<Vec3> {
+        let mut n = [0.0; 3];
+        for &(_, s) in patch {
+            n = super::vec3::add(n, self.normals[self.scene_object[s]?]);
         }
-        let (mut c, mut n) = ([0.0; 3], [0.0; 3]);
-        for &(q, s) in patch {
-            let o = self.scene_object[s]?;
-            let m = self.normals[o];
-            for i in 0..3 {
-                c[i] += q[i];
-                n[i] += m[i];
-            }
-        }
-        let c = scale(c, 1.0 / patch.len() as f64);
         let length = super::vec3::norm(n);
-        if length < 1e-9 {
-            return None;
-        }
-        let n = to_frame(axes, scale(n, 1.0 / length));
-        let nearest = patch
-            .iter()
-            .min_by(|p, q| {
-                let d = |r: &Vec3| (r[0] - c[0]).powi(2) + (r[2] - c[2]).powi(2);
-                d(&p.0).total_cmp(&d(&q.0))
-            })
-            .map(|&(_, s)| s)?;
-        Some((c, n, nearest))
+        (length > 1e-9).then(|| to_frame(axes, scale(n, 1.0 / length)))
     }
 
     /// Each candidate of either finger with its most directly opposite partner
@@ -608,31 +692,46 @@ impl Context<'_> {
             }
             Some(dx * dx + dz * dz)
         };
+        // Partners lie within the pad width across x: search a window of the
+        // other finger's candidates sorted by x.
+        let by_x = |points: &[HandPoint]| {
+            let mut order: Vec<u32> = (0..points.len() as u32).collect();
+            order.sort_by(|&i, &j| points[i as usize].p[0].total_cmp(&points[j as usize].p[0]));
+            let xs: Vec<f64> = order.iter().map(|&i| points[i as usize].p[0]).collect();
+            (order, xs)
+        };
+        let (order_a, xs_a) = by_x(a);
+        let (order_b, xs_b) = by_x(b);
+        let window = |xs: &[f64], x: f64| {
+            let first = xs.partition_point(|&v| v < x - max_dx);
+            let last = xs.partition_point(|&v| v <= x + max_dx);
+            first..last
+        };
         let mut pairs = Vec::new();
         for (ia, pa) in a.iter().enumerate() {
-            let mut best: Option<(f64, usize)> = None;
-            for (ib, pb) in b.iter().enumerate() {
-                if let Some(d) = fits(pa, pb) {
-                    if best.is_none_or(|(bd, _)| d < bd) {
+            let mut best: Option<(f64, u32)> = None;
+            for &ib in &order_b[window(&xs_b, pa.p[0])] {
+                if let Some(d) = fits(pa, &b[ib as usize]) {
+                    if best.is_none_or(|(bd, bi)| d < bd || (d == bd && ib < bi)) {
                         best = Some((d, ib));
                     }
                 }
             }
             if let Some((_, ib)) = best {
-                pairs.push((ia as u32, ib as u32));
+                pairs.push((ia as u32, ib));
             }
         }
         for (ib, pb) in b.iter().enumerate() {
-            let mut best: Option<(f64, usize)> = None;
-            for (ia, pa) in a.iter().enumerate() {
-                if let Some(d) = fits(pa, pb) {
-                    if best.is_none_or(|(bd, _)| d < bd) {
+            let mut best: Option<(f64, u32)> = None;
+            for &ia in &order_a[window(&xs_a, pb.p[0])] {
+                if let Some(d) = fits(&a[ia as usize], pb) {
+                    if best.is_none_or(|(bd, bi)| d < bd || (d == bd && ia < bi)) {
                         best = Some((d, ia));
                     }
                 }
             }
             if let Some((_, ia)) = best {
-                pairs.push((ia as u32, ib as u32));
+                pairs.push((ia, ib as u32));
             }
         }
         pairs.sort_unstable();
@@ -655,42 +754,59 @@ impl Context<'_> {
         let m = self.options.pad_margin;
         let (hw, hl) = (0.5 * g.pad_width, 0.5 * g.pad_length);
         let cell = self.options.merge_distance.max(1e-4);
-        let mut best: HashMap<[i64; 3], (Candidate, f64)> = HashMap::new();
+        let mut best: CellMap<[i64; 3], (Candidate, f64)> = CellMap::default();
+        let sides = self.options.max_side_slides;
         for &(ia, ib) in pairs {
             let (pa, pb) = (&a[ia as usize], &b[ib as usize]);
-            let x = 0.5 * (pa.p[0].max(pb.p[0]) - hw + m + pa.p[0].min(pb.p[0]) + hw - m);
+            let x_lo = pa.p[0].max(pb.p[0]) - hw + m;
+            let x_hi = pa.p[0].min(pb.p[0]) + hw - m;
             let y = 0.5 * (pa.p[1] + pb.p[1]);
             let width = pa.p[1] - pb.p[1];
             let z_lo = pa.p[2].max(pb.p[2]) - hl + m;
             let z_hi = pa.p[2].min(pb.p[2]) + hl - m;
-            let score = self.pads.probability(
-                to_frame(axes, self.shifts[pa.index]),
-                pa.p[0] - x,
-                pa.p[2] - z_hi,
-            ) * self.pads.probability(
-                to_frame(axes, self.shifts[pb.index]),
-                pb.p[0] - x,
-                pb.p[2] - z_hi,
-            );
-            let tcp_hand = [x, y, z_hi];
-            let key = [0, 1, 2].map(|i| (tcp_hand[i] / cell).floor() as i64);
-            let candidate = Candidate {
-                key,
-                tcp_hand,
-                width,
-                score,
-                contacts: [ia as usize, ib as usize],
-                points: [pa.p, pb.p],
-                normals: [pa.n, pb.n],
+            // Sideways slides: centred, then spread evenly over the range that
+            // keeps both contacts on the pads, at least a slide step apart.
+            let count = if sides > 1 {
+                (((x_hi - x_lo) / self.options.slide_step).floor() as usize + 1).min(sides)
+            } else {
+                1
             };
-            best.entry(key)
-                .and_modify(|(c, lo)| {
-                    if score > c.score || (score == c.score && candidate.contacts < c.contacts) {
-                        *c = candidate;
-                        *lo = z_lo;
-                    }
-                })
-                .or_insert((candidate, z_lo));
+            for k in 0..count {
+                let x = if count == 1 {
+                    0.5 * (x_lo + x_hi)
+                } else {
+                    x_lo + (x_hi - x_lo) * k as f64 / (count - 1) as f64
+                };
+                let score = self.pads.probability(
+                    to_frame(axes, self.shifts[pa.index]),
+                    pa.p[0] - x,
+                    pa.p[2] - z_hi,
+                ) * self.pads.probability(
+                    to_frame(axes, self.shifts[pb.index]),
+                    pb.p[0] - x,
+                    pb.p[2] - z_hi,
+                );
+                let tcp_hand = [x, y, z_hi];
+                let key = [0, 1, 2].map(|i| (tcp_hand[i] / cell).floor() as i64);
+                let candidate = Candidate {
+                    key,
+                    tcp_hand,
+                    width,
+                    score,
+                    contacts: [ia as usize, ib as usize],
+                    points: [pa.p, pb.p],
+                    normals: [pa.n, pb.n],
+                };
+                best.entry(key)
+                    .and_modify(|(c, lo)| {
+                        if score > c.score || (score == c.score && candidate.contacts < c.contacts)
+                        {
+                            *c = candidate;
+                            *lo = z_lo;
+                        }
+                    })
+                    .or_insert((candidate, z_lo));
+            }
         }
         let mut list: Vec<(Candidate, f64)> = best.into_values().collect();
         list.sort_by_key(|c| c.0.key);
@@ -713,6 +829,16 @@ impl Context<'_> {
         );
         z_hi.min(nearest + half_len - 1e-6)
     }
+}
+
+/// The point of `patch` nearest to `target` across the closing axis (in hand
+/// `x`, `z`), with its scene index.
+fn nearest_across(patch: &[(Vec3, usize)], target: Vec3) -> Option<(Vec3, usize)> {
+    let d = |r: &Vec3| (r[0] - target[0]).powi(2) + (r[2] - target[2]).powi(2);
+    patch
+        .iter()
+        .min_by(|p, q| d(&p.0).total_cmp(&d(&q.0)).then(p.1.cmp(&q.1)))
+        .copied()
 }
 
 /// The closing axis of a cell pair: the mean of finger 0's candidate normals
