@@ -174,3 +174,26 @@ def test_ycb_mug_has_grasps_on_its_body_or_handle() -> None:
     grasps = st.plan_grasps(cloud)
     assert len(grasps) > 0
     assert np.all(grasps.widths <= 0.07)
+
+
+def test_reachability_keeps_what_the_arm_reaches() -> None:
+    from spectele.cell import Cell, solve_ik
+    from spectele.grasp import keep_reachable
+
+    obj = box_cloud(BOX, centre=(0.1, 0.0, 0.05), n=3000)
+    grasps = st.plan_grasps(obj, table_height=0.0)
+    cell = Cell()
+    kept = keep_reachable(grasps, cell, limit=3)
+    assert len(kept) == 3
+    for T in kept.poses:
+        pre = T.copy()
+        pre[:3, 3] -= 0.10 * T[:3, 2]
+        for target in (pre, T):
+            q = solve_ik(cell, target, frame="tcp")
+            assert np.all(np.abs(q) <= cell.robot.upper + 1e-9)
+    # The same grasps moved 3 m away are out of reach.
+    far = grasps.top(5).poses.copy()
+    far[:, 0, 3] += 3.0
+    moved = st.GraspSet.from_arrays(far, grasps.scores[:5], grasps.widths[:5])
+    none = keep_reachable(moved, cell, limit=1)
+    assert len(none) == 0 and none.reason is not None and "reachable" in none.reason
