@@ -23,7 +23,9 @@ use super::grasp_candidates::{
     approach_angle, cell_direction, closing_basis, closing_cell_pairs, frame_about,
 };
 use super::grasp_collision::{CollisionModel, HandFrameGrid, TablePlane};
-use super::grasp_set::{merge_and_sort, CellMap, Grasp};
+use std::hash::BuildHasherDefault;
+
+use super::grasp_set::{merge_and_sort, CellHasher, CellMap, Grasp};
 use super::gripper::HandBox;
 use super::gripper::ParallelJawGripper;
 use super::locomo::{surface_shifts, PadShifts};
@@ -512,6 +514,9 @@ impl Context<'_> {
         });
         let mut settled: CellMap<[i64; 3], Candidate> = CellMap::default();
         let mut unsettled = [0usize; 4];
+        let cell = self.options.merge_distance.max(1e-4);
+        let mut tried: std::collections::HashSet<[i64; 3], BuildHasherDefault<CellHasher>> =
+            Default::default();
         for (seed, z_lo) in &seeds {
             // From the deepest pose the palm allows to the shallowest that keeps
             // the seed on the pads, evenly, at least a slide step apart.
@@ -531,6 +536,16 @@ impl Context<'_> {
                 }
                 let mut slid = *seed;
                 slid.tcp_hand[2] = z;
+                // Seeds that put the pads on the same columns settle alike.
+                let [x, y, _] = slid.tcp_hand;
+                let column = [
+                    (x / cell).floor() as i64,
+                    (y / (4.0 * cell)).floor() as i64,
+                    (z / cell).floor() as i64,
+                ];
+                if !tried.insert(column) {
+                    continue;
+                }
                 let c = match self.settle(grid, &slid, &a, &b, axes) {
                     Ok(c) => c,
                     Err(why) => {

@@ -1,0 +1,159 @@
+//! The planner on analytic shapes: a box is grasped across opposite faces,
+//! every grasp it returns is collision-free by the brute-force check, and the
+//! same input gives the same grasps.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use spectral_core::grasp::grasp_collision::{check_grasp, CollisionModel, TablePlane};
+use spectral_core::grasp::{plan_grasps, GraspOptions, ParallelJawGripper};
+
+/// Points spread uniformly over the surface of an axis-aligned box centred at
+/// `centre`, with outward normals.
+fn box_surface(
+    half: [f64; 3],
+    centre: [f64; 3],
+    count: usize,
+    seed: u64,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let areas = [half[1] * half[2], half[0] * half[2], half[0] * half[1]];
+    let total: f64 = areas.iter().sum();
+    let mut points = Vec::with_capacity(count);
+    let mut normals = Vec::with_capacity(count);
+    for _ in 0..count {
+        let pick = rng.gen_range(0.0..total);
+        let axis = if pick < areas[0] {
+            0
+        } else if pick < areas[0] + areas[1] {
+            1
+        } else {
+            2
+        };
+        let sign = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+        let mut p = [0.0; 3];
+        let mut n = [0.0; 3];
+        for i in 0..3 {
+            p[i] = if i == axis {
+                sign * half[i]
+            } else {
+                rng.gen_range(-half[i]..half[i])
+            };
+        }
+        n[axis] = sign;
+        points.push([p[0] + centre[0], p[1] + centre[1], p[2] + centre[2]]);
+        normals.push(n);
+    }
+    (points, normals)
+}
+
+#[test]
+fn a_box_is_grasped_across_opposite_faces_and_nothing_returned_collides() {
+    let (points, normals) = box_surface([0.02, 0.03, 0.05], [0.0, 0.0, 0.05], 5000, 1);
+    // A neighbour box beside the +y face, and the table under both.
+    let (other, _) = box_surface([0.025, 0.025, 0.06], [0.0, 0.08, 0.06], 4000, 2);
+    let scene: Vec<[f64; 3]> = points.iter().chain(other.iter()).copied().collect();
+    let table = TablePlane::new([0.0, 0.0, 1.0], 0.0).unwrap();
+    let options = GraspOptions {
+        table: Some(table),
+        ..Default::default()
+    };
+    let gripper = ParallelJawGripper::pg70();
+    let plan = plan_grasps(&points, &normals, Some(&scene), &gripper, &options).unwrap();
+    assert!(plan.grasps.len() > 50, "{:?}", plan.stats);
+    assert!(plan.reason.is_none());
+    let model = CollisionModel {
+        gripper,
+        contact_tolerance: options.contact_tolerance,
+        pregrasp_margin: options.pregrasp_margin,
+        approach_distance: options.approach_distance,
+        table: Some(table),
+    };
+    let foreign: Vec<bool> = (0..scene.len()).map(|i| i >= points.len()).collect();
+    for pair in plan.grasps.windows(2) {
+        assert!(pair[0].score >= pair[1].score);
+    }
+    for g in &plan.grasps {
+        // Across the 0.04 or the 0.06 face pair (0.10 is wider than the jaws open).
+        assert!(
+            (g.width - 0.04).abs() < 0.002 || (g.width - 0.06).abs() < 0.002,
+            "{}",
+            g.width
+        );
+        assert!((0.0..=1.0).contains(&g.score));
+        let d: f64 = (0..3).map(|i| g.normals[0][i] * g.axes[1][i]).sum();
+        assert!(d > 0.85, "{d}");
+        let report = check_grasp(&model, &scene, Some(&foreign), &g.axes, g.tcp, g.width);
+        assert!(!report.any(), "{report:?}");
+    }
+    // The neighbour blocks some grasps the box alone allows.
+    let alone = plan_grasps(&points, &normals, None, &gripper, &options).unwrap();
+    assert!(alone.grasps.len() > plan.grasps.len());
+    let again = plan_grasps(&points, &normals, Some(&scene), &gripper, &options).unwrap();
+    assert_eq!(again.grasps, plan.grasps);
+}
+
+#[test]
+fn a_flat_face_outranks_a_rounded_edge() {
+    // A slab 0.03 thick: the flat faces give the best grasps; grasps whose
+    // contacts sit on the slab's rim edges score lower.
+    let (points, normals) = box_surface([0.05, 0.015, 0.05], [0.0; 3], 8000, 3);
+    let gripper = ParallelJawGripper::pg70();
+    let plan = plan_grasps(&points, &normals, None, &gripper, &GraspOptions::default()).unwrap();
+    let margin = |p: &[f64; 3]| (0.05 - p[0].abs()).min(0.05 - p[2].abs());
+    let (mut inner, mut edge) = (Vec::new(), Vec::new());
+    for g in plan
+        .grasps
+        .iter()
+        .filter(|g| (g.width - 0.03).abs() < 0.002)
+    {
+        let m = margin(&g.contacts[0]).min(margin(&g.contacts[1]));
+        if m > 0.012 {
+            inner.push(g.score);
+        } else if m < 0.003 {
+            edge.push(g.score);
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(!inner.is_empty() && !edge.is_empty());
+    assert!(
+        mean(&inner) > mean(&edge) + 0.2,
+        "{} vs {}",
+        mean(&inner),
+        mean(&edge)
+    );
+}
+
+#[test]
+fn impossible_requests_give_a_reason_or_an_error() {
+    let (points, normals) = box_surface([0.1, 0.1, 0.1], [0.0; 3], 3000, 4);
+    let gripper = ParallelJawGripper::pg70();
+    let plan = plan_grasps(&points, &normals, None, &gripper, &GraspOptions::default()).unwrap();
+    assert!(plan.grasps.is_empty());
+    assert!(plan.reason.unwrap().contains("wider than the gripper"));
+    assert!(plan_grasps(&[], &[], None, &gripper, &GraspOptions::default()).is_err());
+    let zero = vec![[0.0; 3]; points.len()];
+    assert!(plan_grasps(&points, &zero, None, &gripper, &GraspOptions::default()).is_err());
+    let bad = GraspOptions {
+        friction: -1.0,
+        ..Default::default()
+    };
+    assert!(plan_grasps(&points, &normals, None, &gripper, &bad).is_err());
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let nan: Vec<[f64; 3]> = (0..10)
+        .map(|i| {
+            if i == 3 {
+                [f64::NAN, 0.0, 0.0]
+            } else {
+                [rng.gen(), rng.gen(), rng.gen()]
+            }
+        })
+        .collect();
+    assert!(plan_grasps(
+        &nan,
+        &normals[..10],
+        None,
+        &gripper,
+        &GraspOptions::default()
+    )
+    .is_err());
+}
