@@ -13,7 +13,7 @@ from spectele.errors import EmptyInputError, NormalError, OutOfRangeError
 from spectele.grasp import check_grasp
 
 YCB = Path(__file__).resolve().parents[2] / "shared" / "data" / "ycb"
-BOX = (0.04, 0.06, 0.10)
+BOX = (0.04, 0.055, 0.10)
 
 
 def box_cloud(
@@ -43,13 +43,13 @@ def test_a_box_is_grasped_across_opposite_faces(
     closing = grasps.poses[:, :3, 1]
     assert np.all(np.einsum("ij,ij->i", n[:, 0], closing) > 0.85)
     assert np.all(np.einsum("ij,ij->i", n[:, 1], closing) < -0.85)
-    # Only the 0.04 and 0.06 faces fit between the jaws (0.10 does not).
+    # Only the 0.04 and 0.055 faces fit between the jaws (0.10 does not).
     assert np.all(
-        np.isclose(grasps.widths, 0.04, atol=0.003) | np.isclose(grasps.widths, 0.06, atol=0.003)
+        np.isclose(grasps.widths, 0.04, atol=0.003) | np.isclose(grasps.widths, 0.055, atol=0.003)
     )
     assert (
         np.isclose(grasps.widths, 0.04, atol=0.003).any()
-        and np.isclose(grasps.widths, 0.06, atol=0.003).any()
+        and np.isclose(grasps.widths, 0.055, atol=0.003).any()
     )
     # Contacts lie on the faces, opposite each other.
     gap = grasps.contacts[:, 0] - grasps.contacts[:, 1]
@@ -154,7 +154,7 @@ def test_a_smaller_gripper_cannot_take_the_wide_face(
     box_grasps: tuple[st.PointCloud, st.GraspSet],
 ) -> None:
     cloud, _ = box_grasps
-    small = st.ParallelJawGripper(max_opening=0.05, palm_size=(0.06, 0.08, 0.05))
+    small = st.ParallelJawGripper(max_opening=0.052, palm_size=(0.06, 0.08, 0.05))
     grasps = st.plan_grasps(cloud, gripper=small)
     assert len(grasps) > 0 and np.all(grasps.widths < 0.05)
 

@@ -100,6 +100,7 @@ def plan_grasps(
     max_slides: int = 10,
     max_side_slides: int = 3,
     pad_margin: float = 0.002,
+    palm_clearance: float = 0.005,
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,
     approach_distance: float = 0.1,

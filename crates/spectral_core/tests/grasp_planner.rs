@@ -48,7 +48,7 @@ fn box_surface(
 
 #[test]
 fn a_box_is_grasped_across_opposite_faces_and_nothing_returned_collides() {
-    let (points, normals) = box_surface([0.02, 0.03, 0.05], [0.0, 0.0, 0.05], 5000, 1);
+    let (points, normals) = box_surface([0.02, 0.0275, 0.05], [0.0, 0.0, 0.05], 5000, 1);
     // A neighbour box beside the +y face, and the table under both.
     let (other, _) = box_surface([0.025, 0.025, 0.06], [0.0, 0.08, 0.06], 4000, 2);
     let scene: Vec<[f64; 3]> = points.iter().chain(other.iter()).copied().collect();
@@ -73,9 +73,9 @@ fn a_box_is_grasped_across_opposite_faces_and_nothing_returned_collides() {
         assert!(pair[0].score >= pair[1].score);
     }
     for g in &plan.grasps {
-        // Across the 0.04 or the 0.06 face pair (0.10 is wider than the jaws open).
+        // Across the 0.04 or the 0.055 face pair (0.10 is wider than the jaws open).
         assert!(
-            (g.width - 0.04).abs() < 0.002 || (g.width - 0.06).abs() < 0.002,
+            (g.width - 0.04).abs() < 0.002 || (g.width - 0.055).abs() < 0.002,
             "{}",
             g.width
         );

@@ -53,7 +53,7 @@ def plan_grasps(
             ``reachable_limit`` are found.
         options: further planner settings (``slide_step``, ``max_slides``,
             ``max_side_slides``,
-            ``pad_margin``, ``contact_tolerance``, ``pregrasp_margin``,
+            ``pad_margin``, ``palm_clearance``, ``contact_tolerance``, ``pregrasp_margin``,
             ``reject_foreign_between_pads``, ``object_tolerance``,
             ``locomo_radius``, ``locomo_sigma``, ``merge_distance``,
             ``merge_angle``, ``collision_cell``).
@@ -92,6 +92,7 @@ def plan_grasps(
         "max_slides",
         "max_side_slides",
         "pad_margin",
+        "palm_clearance",
         "contact_tolerance",
         "pregrasp_margin",
         "reject_foreign_between_pads",

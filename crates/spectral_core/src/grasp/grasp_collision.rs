@@ -140,10 +140,10 @@ impl CollisionModel {
         (width + 2.0 * self.pregrasp_margin).min(self.gripper.max_opening)
     }
 
-    /// The widest jaw width a grasp may have: the closing sweep must start
-    /// outside the contact tolerance.
+    /// The widest jaw width a grasp may have: the jaws approach with at least
+    /// half the pre-grasp margin (and the contact tolerance) of room on each side.
     pub fn max_width(&self) -> f64 {
-        self.gripper.max_opening - 2.0 * self.contact_tolerance
+        self.gripper.max_opening - 2.0 * self.contact_tolerance.max(0.5 * self.pregrasp_margin)
     }
 
     /// The boxes of a grasp of width `width`, relative to its TCP.

@@ -54,6 +54,8 @@ pub struct GraspOptions {
     pub max_side_slides: usize,
     /// Contacts stay this far inside the pad borders (m).
     pub pad_margin: f64,
+    /// The deepest pose leaves this gap between the palm and the nearest scene point (m).
+    pub palm_clearance: f64,
     /// See [`CollisionModel`].
     pub contact_tolerance: f64,
     pub pregrasp_margin: f64,
@@ -86,6 +88,7 @@ impl Default for GraspOptions {
             max_slides: 10,
             max_side_slides: 3,
             pad_margin: 0.002,
+            palm_clearance: 0.005,
             contact_tolerance: 0.001,
             pregrasp_margin: 0.01,
             approach_distance: 0.10,
@@ -165,6 +168,13 @@ fn check_options(o: &GraspOptions, gripper: &ParallelJawGripper) -> Result<()> {
     positive("slide_step", o.slide_step)?;
     positive("object_tolerance", o.object_tolerance)?;
     positive("collision_cell", o.collision_cell)?;
+    if !(o.palm_clearance.is_finite() && (0.0..0.1).contains(&o.palm_clearance)) {
+        return Err(SpectralError::OutOfRange {
+            what: "palm_clearance",
+            accepted: "a length in [0, 0.1) m".into(),
+            got: o.palm_clearance.to_string(),
+        });
+    }
     if o.collision_cell < 5e-4 {
         return Err(SpectralError::OutOfRange {
             what: "collision_cell",
@@ -828,8 +838,8 @@ impl Context<'_> {
         list
     }
 
-    /// The deepest approach of a seed the palm allows: the palm stops just
-    /// short of the nearest scene point over its footprint (points already
+    /// The deepest approach of a seed the palm allows: the palm stops the
+    /// clearance short of the nearest scene point over its footprint (points already
     /// behind the corridor of the deepest pose do not count).
     fn deepest(&self, grid: &HandFrameGrid, seed: &Candidate) -> f64 {
         let g = self.gripper;
@@ -842,7 +852,7 @@ impl Context<'_> {
             [x + 0.5 * px, y + 0.5 * py],
             floor,
         );
-        z_hi.min(nearest + half_len - 1e-6)
+        z_hi.min(nearest + half_len - self.options.palm_clearance.max(1e-6))
     }
 }
 
