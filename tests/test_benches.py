@@ -18,6 +18,7 @@ BENCHES = Path(__file__).resolve().parents[1] / "benches"
         ("spectral.py", ["--quick"]),
         ("acquisition.py", ["--seeds", "1"]),
         ("grasp_generation.py", ["--quick", "--repeats", "1"]),
+        ("grasp_success.py", ["--quick"]),
     ],
 )
 def test_benchmark_runs_and_reports_its_target(script: str, args: list[str]) -> None:
