@@ -10,8 +10,9 @@ table or another object, or the target is pushed more than 15 mm.
 Isolated objects: each object of the set dropped alone on the table, planned
 on its surface cloud (the part above the table). A setting with no grasp, or
 no baseline grasp, counts as a failed trial. Heaps: six objects, scanned
-from four views; each target found by the pose estimator, segmented with the
-estimated pose, and planned against the whole scanned scene. The baseline
+from four views; each target found by the pose estimator and planned on its
+model surface at the estimated pose (the scan alone shows each object from one
+side, with no opposite surfaces to pinch), against the whole scanned scene. The baseline
 picks, for the same object cloud and scene, the first random antipodal pair
 in force closure whose grasp passes the same collision checks.
 """
@@ -30,7 +31,7 @@ from spectele.cell import Heap
 from spectele.cell.scene import Cell
 from spectele.grasp import check_grasp
 from spectele.objects import default_objects, reference_cloud
-from spectele.pose import PoseEstimator, segment_object, viewpoints_of
+from spectele.pose import PoseEstimator, viewpoints_of
 
 FINGER_FORCE = 40.0  # N per finger
 APPROACH = 0.10
@@ -272,13 +273,17 @@ def main() -> None:
         for name in order:
             ref = reference_cloud(objects[name], 20000, seed=0)
             found = PoseEstimator(ref).estimate(scan.cloud, top_k=3, viewpoints=views)
-            try:
-                obj = segment_object(scan.cloud, ref, found.best.T_scene_model, margin=0.005)
-            except st.errors.EmptyInputError:
-                record("heap spectgrasp", None)
-                record("heap antipodal", None)
-                continue
-            grasps = st.plan_grasps(obj, scene=scan.cloud, table_height=0.0, max_grasps=1)
+            # The scan sees each object from one side only, where no two surfaces
+            # face each other: plan on the model surface at the estimated pose
+            # (above the table) and check collisions against the whole scan.
+            posed = reference_cloud(objects[name], 6000, seed=0).transformed(
+                found.best.T_scene_model
+            )
+            keep = posed.points[:, 2] > 0.003
+            obj = st.PointCloud(posed.points[keep], posed.normals[keep])
+            grasps = st.plan_grasps(
+                obj, scene=scan.cloud, table_height=0.0, max_grasps=1, object_tolerance=0.006
+            )
             record(
                 "heap spectgrasp",
                 trial(model, ids, heap.cell, name, grasps.poses[0], float(grasps.widths[0]))
