@@ -104,6 +104,7 @@ def plan_grasps(
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,
     approach_distance: float = 0.1,
+    table_clearance: float = 0.005,
     reject_foreign_between_pads: bool = True,
     object_tolerance: float = 0.002,
     locomo_radius: float = 0.008,

@@ -56,7 +56,7 @@ fn table_of(py: Python<'_>, table: Option<TableTuple>) -> PyResult<Option<TableP
     object_points, object_normals, scene_points, gripper, table=None, *, bandwidth=16,
     correlation_threshold=0.5, rotations_about_axis=24, friction=0.5, slide_step=0.005,
     max_slides=10, max_side_slides=3, pad_margin=0.002, palm_clearance=0.005, contact_tolerance=0.001, pregrasp_margin=0.01,
-    approach_distance=0.1, reject_foreign_between_pads=true, object_tolerance=0.002,
+    approach_distance=0.1, table_clearance=0.005, reject_foreign_between_pads=true, object_tolerance=0.002,
     locomo_radius=0.008, locomo_sigma=0.3, merge_distance=0.002, merge_angle=0.08726646259971647,
     collision_cell=0.004, max_grasps=0
 ))]
@@ -80,6 +80,7 @@ pub fn plan_grasps<'py>(
     contact_tolerance: f64,
     pregrasp_margin: f64,
     approach_distance: f64,
+    table_clearance: f64,
     reject_foreign_between_pads: bool,
     object_tolerance: f64,
     locomo_radius: f64,
@@ -110,6 +111,7 @@ pub fn plan_grasps<'py>(
         pregrasp_margin,
         approach_distance,
         table: table_of(py, table)?,
+        table_clearance,
         reject_foreign_between_pads,
         object_tolerance,
         locomo_radius,

@@ -54,7 +54,7 @@ def plan_grasps(
         options: further planner settings (``slide_step``, ``max_slides``,
             ``max_side_slides``,
             ``pad_margin``, ``palm_clearance``, ``contact_tolerance``, ``pregrasp_margin``,
-            ``reject_foreign_between_pads``, ``object_tolerance``,
+            ``reject_foreign_between_pads``, ``table_clearance``, ``object_tolerance``,
             ``locomo_radius``, ``locomo_sigma``, ``merge_distance``,
             ``merge_angle``, ``collision_cell``).
 
@@ -96,6 +96,7 @@ def plan_grasps(
         "contact_tolerance",
         "pregrasp_margin",
         "reject_foreign_between_pads",
+        "table_clearance",
         "object_tolerance",
         "locomo_radius",
         "locomo_sigma",

@@ -61,6 +61,8 @@ pub struct GraspOptions {
     pub pregrasp_margin: f64,
     pub approach_distance: f64,
     pub table: Option<TablePlane>,
+    /// Palm and fingers keep this far above the table (m).
+    pub table_clearance: f64,
     /// Reject grasps with scene points of other objects between the pads.
     pub reject_foreign_between_pads: bool,
     /// Scene points farther than this from every object point belong to other objects (m).
@@ -93,6 +95,7 @@ impl Default for GraspOptions {
             pregrasp_margin: 0.01,
             approach_distance: 0.10,
             table: None,
+            table_clearance: 0.005,
             reject_foreign_between_pads: true,
             object_tolerance: 0.002,
             locomo_radius: 0.008,
@@ -168,6 +171,13 @@ fn check_options(o: &GraspOptions, gripper: &ParallelJawGripper) -> Result<()> {
     positive("slide_step", o.slide_step)?;
     positive("object_tolerance", o.object_tolerance)?;
     positive("collision_cell", o.collision_cell)?;
+    if !(o.table_clearance.is_finite() && (0.0..0.1).contains(&o.table_clearance)) {
+        return Err(SpectralError::OutOfRange {
+            what: "table_clearance",
+            accepted: "a length in [0, 0.1) m".into(),
+            got: o.table_clearance.to_string(),
+        });
+    }
     if !(o.palm_clearance.is_finite() && (0.0..0.1).contains(&o.palm_clearance)) {
         return Err(SpectralError::OutOfRange {
             what: "palm_clearance",
@@ -250,7 +260,10 @@ pub fn plan_grasps(
         contact_tolerance: options.contact_tolerance,
         pregrasp_margin: options.pregrasp_margin,
         approach_distance: options.approach_distance,
-        table: options.table,
+        table: options.table.map(|t| TablePlane {
+            offset: t.offset + options.table_clearance,
+            ..t
+        }),
     };
     model.validate()?;
     check_options(options, gripper)?;
