@@ -572,11 +572,6 @@ impl HandFrameGrid {
     }
 }
 
-/// Hand-frame coordinates of a world TCP position for hand axes `axes`.
-pub fn tcp_in_hand(axes: &[Vec3; 3], tcp: Vec3) -> Vec3 {
-    to_frame(axes, tcp)
-}
-
 /// Whether `axes` is a right-handed orthonormal frame (to 1e-9).
 pub fn is_frame(axes: &[Vec3; 3]) -> bool {
     let ok = |a: f64, b: f64| (a - b).abs() < 1e-9;

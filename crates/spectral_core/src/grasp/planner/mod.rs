@@ -18,7 +18,7 @@
 
 use rayon::prelude::*;
 
-use super::force_closure::{antipodal, FrictionCone};
+use super::force_closure::FrictionCone;
 use super::grasp_candidates::{
     approach_angle, cell_direction, closing_basis, closing_cell_pairs, frame_about,
 };
@@ -26,87 +26,19 @@ use super::grasp_collision::{CollisionModel, HandFrameGrid, TablePlane};
 use std::hash::BuildHasherDefault;
 
 use super::grasp_set::{merge_and_sort, CellHasher, CellMap, Grasp};
-use super::gripper::HandBox;
 use super::gripper::ParallelJawGripper;
 use super::locomo::{surface_shifts, PadShifts};
-use super::vec3::{from_frame, scale, to_frame, Vec3};
+use super::vec3::{from_frame, to_frame, Vec3};
+mod options;
+mod seeds;
+mod settle;
+
+use options::check_options;
+pub use options::GraspOptions;
+
 use crate::egi::Begi;
 use crate::error::{Result, SpectralError};
 use crate::kdtree::{check_finite, KdTree};
-
-/// Everything the planner can be told; [`Default`] gives the documented defaults.
-#[derive(Debug, Clone)]
-pub struct GraspOptions {
-    /// Bandwidth of the BEGIs and of the SO(3) correlation (power of two).
-    pub bandwidth: usize,
-    /// Keep rotations whose correlation exceeds this fraction of the largest (`tc_r`).
-    pub correlation_threshold: f64,
-    /// Approach directions tried about each closing axis.
-    pub rotations_about_axis: usize,
-    /// Coulomb friction coefficient at the contacts.
-    pub friction: f64,
-    /// Smallest step of the pad slide along the approach axis (m); the slides
-    /// spread evenly over the whole range the pads allow.
-    pub slide_step: f64,
-    /// Most slides along the approach axis per contact pair.
-    pub max_slides: usize,
-    /// Most sideways slides (across the pad width) per contact pair.
-    pub max_side_slides: usize,
-    /// Contacts stay this far inside the pad borders (m).
-    pub pad_margin: f64,
-    /// The deepest pose leaves this gap between the palm and the nearest scene point (m).
-    pub palm_clearance: f64,
-    /// See [`CollisionModel`].
-    pub contact_tolerance: f64,
-    pub pregrasp_margin: f64,
-    pub approach_distance: f64,
-    pub table: Option<TablePlane>,
-    /// Palm and fingers keep this far above the table (m).
-    pub table_clearance: f64,
-    /// Reject grasps with scene points of other objects between the pads.
-    pub reject_foreign_between_pads: bool,
-    /// Scene points farther than this from every object point belong to other objects (m).
-    pub object_tolerance: f64,
-    /// Ball radius (m) and width (fraction of the radius) of the LoCoMo match.
-    pub locomo_radius: f64,
-    pub locomo_sigma: f64,
-    /// Grasps closer than this (m) and this angle (rad) to a better one are merged.
-    pub merge_distance: f64,
-    pub merge_angle: f64,
-    /// Cell edge of the hand-frame collision grid (m).
-    pub collision_cell: f64,
-    /// Return at most this many grasps (0: all).
-    pub max_grasps: usize,
-}
-
-impl Default for GraspOptions {
-    fn default() -> Self {
-        Self {
-            bandwidth: 16,
-            correlation_threshold: 0.5,
-            rotations_about_axis: 24,
-            friction: 0.5,
-            slide_step: 0.005,
-            max_slides: 10,
-            max_side_slides: 3,
-            pad_margin: 0.002,
-            palm_clearance: 0.005,
-            contact_tolerance: 0.001,
-            pregrasp_margin: 0.01,
-            approach_distance: 0.10,
-            table: None,
-            table_clearance: 0.005,
-            reject_foreign_between_pads: true,
-            object_tolerance: 0.002,
-            locomo_radius: 0.008,
-            locomo_sigma: 0.3,
-            merge_distance: 0.002,
-            merge_angle: 5f64.to_radians(),
-            collision_cell: 0.004,
-            max_grasps: 0,
-        }
-    }
-}
 
 /// Counts along the pipeline, to see where candidates went.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -133,15 +65,6 @@ pub struct GraspPlan {
     pub stats: PlanStats,
 }
 
-/// Why a seed pose did not settle into a candidate (the discriminant counts them).
-#[derive(Debug, Clone, Copy)]
-enum Settle {
-    NoContact = 0,
-    Width = 1,
-    Patch = 2,
-    ForceClosure = 3,
-}
-
 /// One wrist pose before the collision check: the contacts are indices of
 /// the seed pair (before settling) or of scene points (after).
 #[derive(Debug, Clone, Copy)]
@@ -154,81 +77,6 @@ struct Candidate {
     /// Settled contact points and normals (hand frame).
     points: [Vec3; 2],
     normals: [Vec3; 2],
-}
-
-fn check_options(o: &GraspOptions, gripper: &ParallelJawGripper) -> Result<()> {
-    let positive = |what: &'static str, v: f64| {
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(SpectralError::OutOfRange {
-                what,
-                accepted: "a finite number > 0".into(),
-                got: v.to_string(),
-            })
-        }
-    };
-    positive("slide_step", o.slide_step)?;
-    positive("object_tolerance", o.object_tolerance)?;
-    positive("collision_cell", o.collision_cell)?;
-    if !(o.table_clearance.is_finite() && (0.0..0.1).contains(&o.table_clearance)) {
-        return Err(SpectralError::OutOfRange {
-            what: "table_clearance",
-            accepted: "a length in [0, 0.1) m".into(),
-            got: o.table_clearance.to_string(),
-        });
-    }
-    if !(o.palm_clearance.is_finite() && (0.0..0.1).contains(&o.palm_clearance)) {
-        return Err(SpectralError::OutOfRange {
-            what: "palm_clearance",
-            accepted: "a length in [0, 0.1) m".into(),
-            got: o.palm_clearance.to_string(),
-        });
-    }
-    if o.collision_cell < 5e-4 {
-        return Err(SpectralError::OutOfRange {
-            what: "collision_cell",
-            accepted: "at least 0.0005 m".into(),
-            got: o.collision_cell.to_string(),
-        });
-    }
-    if !(o.merge_distance.is_finite() && o.merge_distance >= 0.0) {
-        return Err(SpectralError::OutOfRange {
-            what: "merge_distance",
-            accepted: "a length >= 0 (m)".into(),
-            got: o.merge_distance.to_string(),
-        });
-    }
-    if !(o.merge_angle.is_finite() && (0.0..=std::f64::consts::PI).contains(&o.merge_angle)) {
-        return Err(SpectralError::OutOfRange {
-            what: "merge_angle",
-            accepted: "an angle in [0, pi] (rad)".into(),
-            got: o.merge_angle.to_string(),
-        });
-    }
-    if o.rotations_about_axis == 0 || o.rotations_about_axis > 360 {
-        return Err(SpectralError::OutOfRange {
-            what: "rotations_about_axis",
-            accepted: "an integer in [1, 360]".into(),
-            got: o.rotations_about_axis.to_string(),
-        });
-    }
-    if o.max_slides == 0 || o.max_side_slides == 0 {
-        return Err(SpectralError::OutOfRange {
-            what: "max_slides and max_side_slides",
-            accepted: "integers >= 1".into(),
-            got: "0".into(),
-        });
-    }
-    let limit = 0.25 * gripper.pad_width.min(gripper.pad_length);
-    if !(o.pad_margin.is_finite() && o.pad_margin >= 0.0 && o.pad_margin < limit) {
-        return Err(SpectralError::OutOfRange {
-            what: "pad_margin",
-            accepted: format!("a length in [0, {limit}) m (a quarter of the pad)"),
-            got: o.pad_margin.to_string(),
-        });
-    }
-    Ok(())
 }
 
 /// Plans the grasps of the object region `object_points` / `object_normals`
@@ -621,262 +469,6 @@ impl Context<'_> {
     fn object_index(&self, s: usize) -> usize {
         self.scene_object[s].expect("settled contacts lie on the object")
     }
-
-    /// Closes the jaws of a seed pose: each pad stops at the first scene point
-    /// in its path (the extreme one across its footprint), the hand centres
-    /// on the two contacts, and the pair must lie on the object, fit the jaws
-    /// and be in force closure. The settled candidate, scored by LoCoMo.
-    fn settle(
-        &self,
-        grid: &HandFrameGrid,
-        seed: &Candidate,
-        a: &[HandPoint],
-        b: &[HandPoint],
-        axes: &[Vec3; 3],
-    ) -> std::result::Result<Candidate, Settle> {
-        let g = self.gripper;
-        let (hw, hl) = (0.5 * g.pad_width, 0.5 * g.pad_length);
-        let [x, y, z] = seed.tcp_hand;
-        let (sa, sb) = (&a[seed.contacts[0]], &b[seed.contacts[1]]);
-        let reach = 0.5 * self.model.pregrasp_opening(seed.width) + g.pad_thickness;
-        let column = |y0: f64, y1: f64| HandBox {
-            lo: [x - hw, y0, z - hl],
-            hi: [x + hw, y1, z + hl],
-        };
-        let (e0, _) = grid
-            .extreme_y(&column(sb.p[1], y + reach), true)
-            .ok_or(Settle::NoContact)?;
-        let (e1, _) = grid
-            .extreme_y(&column(y - reach, sa.p[1]), false)
-            .ok_or(Settle::NoContact)?;
-        let width = e0[1] - e1[1];
-        let (w_lo, w_hi) = self.width_range;
-        if width < w_lo || width > w_hi {
-            return Err(Settle::Width);
-        }
-        // The contact patches: what lies within the tolerance of each pad.
-        // Force passes between the patches where they face each other most
-        // directly: the point of each nearest (across the closing axis) to the other.
-        let depth = self.options.contact_tolerance;
-        let (mut patch0, mut patch1) = (Vec::new(), Vec::new());
-        grid.points_in_box(&column(e0[1] - depth, e0[1]), &mut patch0);
-        grid.points_in_box(&column(e1[1], e1[1] + depth), &mut patch1);
-        let n0 = self.patch_normal(&patch0, axes).ok_or(Settle::Patch)?;
-        let n1 = self.patch_normal(&patch1, axes).ok_or(Settle::Patch)?;
-        let centroid1 = scale(
-            patch1
-                .iter()
-                .fold([0.0; 3], |acc, (q, _)| super::vec3::add(acc, *q)),
-            1.0 / patch1.len() as f64,
-        );
-        let (q0, s0) = nearest_across(&patch0, centroid1).ok_or(Settle::Patch)?;
-        let (q1, s1) = nearest_across(&patch1, q0).ok_or(Settle::Patch)?;
-        if !antipodal(self.cone, q0, n0, q1, n1, [0.0, 1.0, 0.0]) {
-            return Err(Settle::ForceClosure);
-        }
-        let (o0, o1) = (self.object_index(s0), self.object_index(s1));
-        let centre = 0.5 * (e0[1] + e1[1]);
-        let score = self
-            .pads
-            .probability(to_frame(axes, self.shifts[o0]), q0[0] - x, q0[2] - z)
-            * self
-                .pads
-                .probability(to_frame(axes, self.shifts[o1]), q1[0] - x, q1[2] - z);
-        let tcp_hand = [x, centre, z];
-        let cell = self.options.merge_distance.max(1e-4);
-        Ok(Candidate {
-            key: [0, 1, 2].map(|i| (tcp_hand[i] / cell).floor() as i64),
-            tcp_hand,
-            width,
-            score,
-            contacts: [s0, s1],
-            points: [q0, q1],
-            normals: [n0, n1],
-        })
-    }
-
-    /// The mean object normal of a contact patch (hand frame); None if a
-    /// point of the patch belongs to another object or the normals cancel.
-    fn patch_normal(&self, patch: &[(Vec3, usize)], axes: &[Vec3; 3]) -> Option<Vec3> {
-        let mut n = [0.0; 3];
-        for &(_, s) in patch {
-            n = super::vec3::add(n, self.normals[self.scene_object[s]?]);
-        }
-        let length = super::vec3::norm(n);
-        (length > 1e-9).then(|| to_frame(axes, scale(n, 1.0 / length)))
-    }
-
-    /// Each candidate of either finger with its most directly opposite partner
-    /// that fits the jaws and pads and is in force closure (pairs of indices
-    /// into `a` and `b`, deduplicated, sorted).
-    fn contact_pairs(&self, a: &[HandPoint], b: &[HandPoint]) -> Vec<(u32, u32)> {
-        let g = self.gripper;
-        let m = self.options.pad_margin;
-        let (max_dx, max_dz) = (g.pad_width - 2.0 * m, g.pad_length - 2.0 * m);
-        let (w_lo, w_hi) = self.width_range;
-        let closing = [0.0, 1.0, 0.0];
-        let fits = |pa: &HandPoint, pb: &HandPoint| -> Option<f64> {
-            let w = pa.p[1] - pb.p[1];
-            if w < w_lo || w > w_hi {
-                return None;
-            }
-            let dx = pa.p[0] - pb.p[0];
-            let dz = pa.p[2] - pb.p[2];
-            if dx.abs() > max_dx || dz.abs() > max_dz {
-                return None;
-            }
-            if !antipodal(self.cone, pa.p, pa.n, pb.p, pb.n, closing) {
-                return None;
-            }
-            Some(dx * dx + dz * dz)
-        };
-        // Partners lie within the pad width across x: search a window of the
-        // other finger's candidates sorted by x.
-        let by_x = |points: &[HandPoint]| {
-            let mut order: Vec<u32> = (0..points.len() as u32).collect();
-            order.sort_by(|&i, &j| points[i as usize].p[0].total_cmp(&points[j as usize].p[0]));
-            let xs: Vec<f64> = order.iter().map(|&i| points[i as usize].p[0]).collect();
-            (order, xs)
-        };
-        let (order_a, xs_a) = by_x(a);
-        let (order_b, xs_b) = by_x(b);
-        let window = |xs: &[f64], x: f64| {
-            let first = xs.partition_point(|&v| v < x - max_dx);
-            let last = xs.partition_point(|&v| v <= x + max_dx);
-            first..last
-        };
-        let mut pairs = Vec::new();
-        for (ia, pa) in a.iter().enumerate() {
-            let mut best: Option<(f64, u32)> = None;
-            for &ib in &order_b[window(&xs_b, pa.p[0])] {
-                if let Some(d) = fits(pa, &b[ib as usize]) {
-                    if best.is_none_or(|(bd, bi)| d < bd || (d == bd && ib < bi)) {
-                        best = Some((d, ib));
-                    }
-                }
-            }
-            if let Some((_, ib)) = best {
-                pairs.push((ia as u32, ib));
-            }
-        }
-        for (ib, pb) in b.iter().enumerate() {
-            let mut best: Option<(f64, u32)> = None;
-            for &ia in &order_a[window(&xs_a, pb.p[0])] {
-                if let Some(d) = fits(&a[ia as usize], pb) {
-                    if best.is_none_or(|(bd, bi)| d < bd || (d == bd && ia < bi)) {
-                        best = Some((d, ia));
-                    }
-                }
-            }
-            if let Some((_, ia)) = best {
-                pairs.push((ia, ib as u32));
-            }
-        }
-        pairs.sort_unstable();
-        pairs.dedup();
-        pairs
-    }
-
-    /// Wrist pose seeds of the contact pairs: centred across both contacts,
-    /// with the range of approach depths `z` that keeps them on the pads
-    /// (`tcp_hand[2]` the deepest, `width` the seed width); one per cell of
-    /// the hand frame (the best scored at its deepest), in a fixed order.
-    fn wrist_poses(
-        &self,
-        a: &[HandPoint],
-        b: &[HandPoint],
-        pairs: &[(u32, u32)],
-        axes: &[Vec3; 3],
-    ) -> Vec<(Candidate, f64)> {
-        let g = self.gripper;
-        let m = self.options.pad_margin;
-        let (hw, hl) = (0.5 * g.pad_width, 0.5 * g.pad_length);
-        let cell = self.options.merge_distance.max(1e-4);
-        let mut best: CellMap<[i64; 3], (Candidate, f64)> = CellMap::default();
-        let sides = self.options.max_side_slides;
-        for &(ia, ib) in pairs {
-            let (pa, pb) = (&a[ia as usize], &b[ib as usize]);
-            let x_lo = pa.p[0].max(pb.p[0]) - hw + m;
-            let x_hi = pa.p[0].min(pb.p[0]) + hw - m;
-            let y = 0.5 * (pa.p[1] + pb.p[1]);
-            let width = pa.p[1] - pb.p[1];
-            let z_lo = pa.p[2].max(pb.p[2]) - hl + m;
-            let z_hi = pa.p[2].min(pb.p[2]) + hl - m;
-            // Sideways slides: centred, then spread evenly over the range that
-            // keeps both contacts on the pads, at least a slide step apart.
-            let count = if sides > 1 {
-                (((x_hi - x_lo) / self.options.slide_step).floor() as usize + 1).min(sides)
-            } else {
-                1
-            };
-            for k in 0..count {
-                let x = if count == 1 {
-                    0.5 * (x_lo + x_hi)
-                } else {
-                    x_lo + (x_hi - x_lo) * k as f64 / (count - 1) as f64
-                };
-                let score = self.pads.probability(
-                    to_frame(axes, self.shifts[pa.index]),
-                    pa.p[0] - x,
-                    pa.p[2] - z_hi,
-                ) * self.pads.probability(
-                    to_frame(axes, self.shifts[pb.index]),
-                    pb.p[0] - x,
-                    pb.p[2] - z_hi,
-                );
-                let tcp_hand = [x, y, z_hi];
-                let key = [0, 1, 2].map(|i| (tcp_hand[i] / cell).floor() as i64);
-                let candidate = Candidate {
-                    key,
-                    tcp_hand,
-                    width,
-                    score,
-                    contacts: [ia as usize, ib as usize],
-                    points: [pa.p, pb.p],
-                    normals: [pa.n, pb.n],
-                };
-                best.entry(key)
-                    .and_modify(|(c, lo)| {
-                        if score > c.score || (score == c.score && candidate.contacts < c.contacts)
-                        {
-                            *c = candidate;
-                            *lo = z_lo;
-                        }
-                    })
-                    .or_insert((candidate, z_lo));
-            }
-        }
-        let mut list: Vec<(Candidate, f64)> = best.into_values().collect();
-        list.sort_by_key(|c| c.0.key);
-        list
-    }
-
-    /// The deepest approach of a seed the palm allows: the palm stops the
-    /// clearance short of the nearest scene point over its footprint (points already
-    /// behind the corridor of the deepest pose do not count).
-    fn deepest(&self, grid: &HandFrameGrid, seed: &Candidate) -> f64 {
-        let g = self.gripper;
-        let [x, y, z_hi] = seed.tcp_hand;
-        let [px, py, pz] = g.palm_size;
-        let half_len = 0.5 * g.pad_length;
-        let floor = z_hi - half_len - pz - self.options.approach_distance;
-        let nearest = grid.nearest_z(
-            [x - 0.5 * px, y - 0.5 * py],
-            [x + 0.5 * px, y + 0.5 * py],
-            floor,
-        );
-        z_hi.min(nearest + half_len - self.options.palm_clearance.max(1e-6))
-    }
-}
-
-/// The point of `patch` nearest to `target` across the closing axis (in hand
-/// `x`, `z`), with its scene index.
-fn nearest_across(patch: &[(Vec3, usize)], target: Vec3) -> Option<(Vec3, usize)> {
-    let d = |r: &Vec3| (r[0] - target[0]).powi(2) + (r[2] - target[2]).powi(2);
-    patch
-        .iter()
-        .min_by(|p, q| d(&p.0).total_cmp(&d(&q.0)).then(p.1.cmp(&q.1)))
-        .copied()
 }
 
 /// The closing axis of a cell pair: the mean of finger 0's candidate normals
@@ -902,10 +494,4 @@ fn closing_axis(
     } else {
         cell_direction(cell, bandwidth)
     }
-}
-
-/// `p` moved by `distance` back along the approach axis `z`.
-pub fn pregrasp_tcp(axes: &[Vec3; 3], tcp: Vec3, distance: f64) -> Vec3 {
-    let back = scale(axes[2], -distance);
-    [tcp[0] + back[0], tcp[1] + back[1], tcp[2] + back[2]]
 }

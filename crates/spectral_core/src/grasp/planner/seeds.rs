@@ -1,0 +1,172 @@
+//! Seeds of wrist poses: contact pairs from the two fingers' candidate sets,
+//! the pad slides that keep them on the pads, and the deepest approach the
+//! palm allows.
+
+use super::{Candidate, CellMap, Context, HandPoint};
+use crate::grasp::force_closure::antipodal;
+use crate::grasp::grasp_collision::HandFrameGrid;
+use crate::grasp::vec3::{to_frame, Vec3};
+
+impl Context<'_> {
+    /// Each candidate of either finger with its most directly opposite partner
+    /// that fits the jaws and pads and is in force closure (pairs of indices
+    /// into `a` and `b`, deduplicated, sorted).
+    pub(super) fn contact_pairs(&self, a: &[HandPoint], b: &[HandPoint]) -> Vec<(u32, u32)> {
+        let g = self.gripper;
+        let m = self.options.pad_margin;
+        let (max_dx, max_dz) = (g.pad_width - 2.0 * m, g.pad_length - 2.0 * m);
+        let (w_lo, w_hi) = self.width_range;
+        let closing = [0.0, 1.0, 0.0];
+        let fits = |pa: &HandPoint, pb: &HandPoint| -> Option<f64> {
+            let w = pa.p[1] - pb.p[1];
+            if w < w_lo || w > w_hi {
+                return None;
+            }
+            let dx = pa.p[0] - pb.p[0];
+            let dz = pa.p[2] - pb.p[2];
+            if dx.abs() > max_dx || dz.abs() > max_dz {
+                return None;
+            }
+            if !antipodal(self.cone, pa.p, pa.n, pb.p, pb.n, closing) {
+                return None;
+            }
+            Some(dx * dx + dz * dz)
+        };
+        // Partners lie within the pad width across x: search a window of the
+        // other finger's candidates sorted by x.
+        let by_x = |points: &[HandPoint]| {
+            let mut order: Vec<u32> = (0..points.len() as u32).collect();
+            order.sort_by(|&i, &j| points[i as usize].p[0].total_cmp(&points[j as usize].p[0]));
+            let xs: Vec<f64> = order.iter().map(|&i| points[i as usize].p[0]).collect();
+            (order, xs)
+        };
+        let (order_a, xs_a) = by_x(a);
+        let (order_b, xs_b) = by_x(b);
+        let window = |xs: &[f64], x: f64| {
+            let first = xs.partition_point(|&v| v < x - max_dx);
+            let last = xs.partition_point(|&v| v <= x + max_dx);
+            first..last
+        };
+        let mut pairs = Vec::new();
+        for (ia, pa) in a.iter().enumerate() {
+            let mut best: Option<(f64, u32)> = None;
+            for &ib in &order_b[window(&xs_b, pa.p[0])] {
+                if let Some(d) = fits(pa, &b[ib as usize]) {
+                    if best.is_none_or(|(bd, bi)| d < bd || (d == bd && ib < bi)) {
+                        best = Some((d, ib));
+                    }
+                }
+            }
+            if let Some((_, ib)) = best {
+                pairs.push((ia as u32, ib));
+            }
+        }
+        for (ib, pb) in b.iter().enumerate() {
+            let mut best: Option<(f64, u32)> = None;
+            for &ia in &order_a[window(&xs_a, pb.p[0])] {
+                if let Some(d) = fits(&a[ia as usize], pb) {
+                    if best.is_none_or(|(bd, bi)| d < bd || (d == bd && ia < bi)) {
+                        best = Some((d, ia));
+                    }
+                }
+            }
+            if let Some((_, ia)) = best {
+                pairs.push((ia, ib as u32));
+            }
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        pairs
+    }
+
+    /// Wrist pose seeds of the contact pairs: centred across both contacts,
+    /// with the range of approach depths `z` that keeps them on the pads
+    /// (`tcp_hand[2]` the deepest, `width` the seed width); one per cell of
+    /// the hand frame (the best scored at its deepest), in a fixed order.
+    pub(super) fn wrist_poses(
+        &self,
+        a: &[HandPoint],
+        b: &[HandPoint],
+        pairs: &[(u32, u32)],
+        axes: &[Vec3; 3],
+    ) -> Vec<(Candidate, f64)> {
+        let g = self.gripper;
+        let m = self.options.pad_margin;
+        let (hw, hl) = (0.5 * g.pad_width, 0.5 * g.pad_length);
+        let cell = self.options.merge_distance.max(1e-4);
+        let mut best: CellMap<[i64; 3], (Candidate, f64)> = CellMap::default();
+        let sides = self.options.max_side_slides;
+        for &(ia, ib) in pairs {
+            let (pa, pb) = (&a[ia as usize], &b[ib as usize]);
+            let x_lo = pa.p[0].max(pb.p[0]) - hw + m;
+            let x_hi = pa.p[0].min(pb.p[0]) + hw - m;
+            let y = 0.5 * (pa.p[1] + pb.p[1]);
+            let width = pa.p[1] - pb.p[1];
+            let z_lo = pa.p[2].max(pb.p[2]) - hl + m;
+            let z_hi = pa.p[2].min(pb.p[2]) + hl - m;
+            // Sideways slides: centred, then spread evenly over the range that
+            // keeps both contacts on the pads, at least a slide step apart.
+            let count = if sides > 1 {
+                (((x_hi - x_lo) / self.options.slide_step).floor() as usize + 1).min(sides)
+            } else {
+                1
+            };
+            for k in 0..count {
+                let x = if count == 1 {
+                    0.5 * (x_lo + x_hi)
+                } else {
+                    x_lo + (x_hi - x_lo) * k as f64 / (count - 1) as f64
+                };
+                let score = self.pads.probability(
+                    to_frame(axes, self.shifts[pa.index]),
+                    pa.p[0] - x,
+                    pa.p[2] - z_hi,
+                ) * self.pads.probability(
+                    to_frame(axes, self.shifts[pb.index]),
+                    pb.p[0] - x,
+                    pb.p[2] - z_hi,
+                );
+                let tcp_hand = [x, y, z_hi];
+                let key = [0, 1, 2].map(|i| (tcp_hand[i] / cell).floor() as i64);
+                let candidate = Candidate {
+                    key,
+                    tcp_hand,
+                    width,
+                    score,
+                    contacts: [ia as usize, ib as usize],
+                    points: [pa.p, pb.p],
+                    normals: [pa.n, pb.n],
+                };
+                best.entry(key)
+                    .and_modify(|(c, lo)| {
+                        if score > c.score || (score == c.score && candidate.contacts < c.contacts)
+                        {
+                            *c = candidate;
+                            *lo = z_lo;
+                        }
+                    })
+                    .or_insert((candidate, z_lo));
+            }
+        }
+        let mut list: Vec<(Candidate, f64)> = best.into_values().collect();
+        list.sort_by_key(|c| c.0.key);
+        list
+    }
+
+    /// The deepest approach of a seed the palm allows: the palm stops the
+    /// clearance short of the nearest scene point over its footprint (points already
+    /// behind the corridor of the deepest pose do not count).
+    pub(super) fn deepest(&self, grid: &HandFrameGrid, seed: &Candidate) -> f64 {
+        let g = self.gripper;
+        let [x, y, z_hi] = seed.tcp_hand;
+        let [px, py, pz] = g.palm_size;
+        let half_len = 0.5 * g.pad_length;
+        let floor = z_hi - half_len - pz - self.options.approach_distance;
+        let nearest = grid.nearest_z(
+            [x - 0.5 * px, y - 0.5 * py],
+            [x + 0.5 * px, y + 0.5 * py],
+            floor,
+        );
+        z_hi.min(nearest + half_len - self.options.palm_clearance.max(1e-6))
+    }
+}
