@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from . import errors, haptic, spectral
 from .errors import SpecteleError
+from .grasp import GraspSet, ParallelJawGripper, plan_grasps
 from .haptic import rerank
 from .point_cloud import PointCloud
 from .pose import PoseCandidate, PoseEstimator, PoseResult, segment_object
@@ -18,6 +19,8 @@ from .pose import PoseCandidate, PoseEstimator, PoseResult, segment_object
 __version__ = "0.1.0"
 
 __all__ = [
+    "GraspSet",
+    "ParallelJawGripper",
     "PointCloud",
     "PoseCandidate",
     "PoseEstimator",
@@ -26,6 +29,7 @@ __all__ = [
     "__version__",
     "errors",
     "haptic",
+    "plan_grasps",
     "rerank",
     "segment_object",
     "spectral",

@@ -140,3 +140,52 @@ class HapticLoop:
     def clear_path(self) -> None: ...
     def statistics(self) -> tuple[str, str, int, float, float]:
         """(summary JSON, mode, best grasp or -1, its score, path s or NaN)."""
+
+# Grasp planning (crates/spectele_py/src/grasp.rs).
+_Gripper = tuple[float, float, float, float, float, tuple[float, float, float]]
+_Table = tuple[tuple[float, float, float], float]
+
+def plan_grasps(
+    object_points: _F64,
+    object_normals: _F64,
+    scene_points: _F64 | None,
+    gripper: _Gripper,
+    table: _Table | None = None,
+    *,
+    bandwidth: int = 16,
+    correlation_threshold: float = 0.5,
+    rotations_about_axis: int = 24,
+    friction: float = 0.5,
+    slide_step: float = 0.005,
+    max_slides: int = 10,
+    max_side_slides: int = 3,
+    pad_margin: float = 0.002,
+    palm_clearance: float = 0.005,
+    contact_tolerance: float = 0.001,
+    pregrasp_margin: float = 0.01,
+    approach_distance: float = 0.1,
+    table_clearance: float = 0.005,
+    reject_foreign_between_pads: bool = True,
+    object_tolerance: float = 0.002,
+    locomo_radius: float = 0.008,
+    locomo_sigma: float = 0.3,
+    merge_distance: float = 0.002,
+    merge_angle: float = 0.08726646259971647,
+    collision_cell: float = 0.004,
+    max_grasps: int = 0,
+) -> tuple[_F64, _F64, _F64, _F64, _F64, str | None, dict[str, int]]:
+    """(poses, widths, scores, contacts, normals, reason, stats) of the planned grasps."""
+
+def check_grasp(
+    scene_points: _F64,
+    pose: _F64,
+    width: float,
+    gripper: _Gripper,
+    table: _Table | None = None,
+    foreign_points: _F64 | None = None,
+    *,
+    contact_tolerance: float = 0.001,
+    pregrasp_margin: float = 0.01,
+    approach_distance: float = 0.1,
+) -> tuple[bool, bool, bool, bool, bool]:
+    """(palm, finger 0, finger 1, foreign between pads, table) collisions of one grasp."""

@@ -8,6 +8,7 @@ mod cloud;
 mod convert;
 mod errors;
 mod haptic;
+mod grasp;
 mod pose;
 mod spectral;
 mod translation;
@@ -34,5 +35,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<haptic::GraspIndex>()?;
     m.add_class::<haptic::HapticController>()?;
     m.add_class::<haptic::HapticLoop>()?;
+    m.add_function(wrap_pyfunction!(grasp::plan_grasps, m)?)?;
+    m.add_function(wrap_pyfunction!(grasp::check_grasp, m)?)?;
     Ok(())
 }

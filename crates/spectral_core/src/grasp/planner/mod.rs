@@ -1,0 +1,497 @@
+//! SpectGRASP: all collision-free, force-closure parallel-jaw grasps of an
+//! object region, ranked by LoCoMo.
+//!
+//! 1. Hand orientations from the SO(3) correlation of the BEGIs of object and
+//!    gripper ([`super::grasp_candidates`]).
+//! 2. Per orientation (in parallel): the object points under each finger's
+//!    normal cell are the contact candidates; each candidate of one finger is
+//!    paired with the most directly opposite candidate of the other that
+//!    fits between the jaws and on the pads and is in force closure
+//!    ([`super::force_closure`]).
+//! 3. Wrist poses per pair: the pads slide along the approach axis over the
+//!    range that keeps both contacts on them (deepest first), centred across
+//!    them; poses that fall in the same small cell of the hand frame are one
+//!    candidate, the best by LoCoMo ([`super::locomo`]).
+//! 4. Each candidate is checked against the whole scene and the table
+//!    ([`super::grasp_collision`]).
+//! 5. Near-duplicates are merged and the set is sorted by score.
+
+use rayon::prelude::*;
+
+use super::force_closure::FrictionCone;
+use super::grasp_candidates::{
+    approach_angle, cell_direction, closing_basis, closing_cell_pairs, frame_about,
+};
+use super::grasp_collision::{CollisionModel, HandFrameGrid, TablePlane};
+use std::hash::BuildHasherDefault;
+
+use super::grasp_set::{merge_and_sort, CellHasher, CellMap, Grasp};
+use super::gripper::ParallelJawGripper;
+use super::locomo::{surface_shifts, PadShifts};
+use super::vec3::{from_frame, to_frame, Vec3};
+mod options;
+mod seeds;
+mod settle;
+
+use options::check_options;
+pub use options::GraspOptions;
+
+use crate::egi::Begi;
+use crate::error::{Result, SpectralError};
+use crate::kdtree::{check_finite, KdTree};
+
+/// Counts along the pipeline, to see where candidates went.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct PlanStats {
+    pub scene_points: usize,
+    pub cell_pairs: usize,
+    pub orientations: usize,
+    pub contact_pairs: usize,
+    pub candidates: usize,
+    pub collision_free: usize,
+    pub merged: usize,
+    /// Candidates rejected by the table, a finger, the palm, another object between the pads.
+    pub rejected: [usize; 4],
+    /// Settled poses dropped: no contact under a pad, width out of range, a
+    /// contact patch on another object (or with cancelling normals), no force closure.
+    pub unsettled: [usize; 4],
+}
+
+/// The planner's answer: grasps best first, and why there are none when empty.
+#[derive(Debug, Clone)]
+pub struct GraspPlan {
+    pub grasps: Vec<Grasp>,
+    pub reason: Option<String>,
+    pub stats: PlanStats,
+}
+
+/// One wrist pose before the collision check: the contacts are indices of
+/// the seed pair (before settling) or of scene points (after).
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    key: [i64; 3],
+    tcp_hand: Vec3,
+    width: f64,
+    score: f64,
+    contacts: [usize; 2],
+    /// Settled contact points and normals (hand frame).
+    points: [Vec3; 2],
+    normals: [Vec3; 2],
+}
+
+/// Plans the grasps of the object region `object_points` / `object_normals`
+/// (outward normals, any length but zero) in `scene_points` (the whole scene,
+/// world frame; `None`: the object alone).
+pub fn plan_grasps(
+    object_points: &[Vec3],
+    object_normals: &[Vec3],
+    scene_points: Option<&[Vec3]>,
+    gripper: &ParallelJawGripper,
+    options: &GraspOptions,
+) -> Result<GraspPlan> {
+    if object_points.is_empty() {
+        return Err(SpectralError::Empty {
+            what: "object region",
+            unit: "point",
+        });
+    }
+    if object_normals.len() != object_points.len() {
+        return Err(SpectralError::ShapeMismatch {
+            what: "object normals",
+            expected: format!("{} normals (one per point)", object_points.len()),
+            got: format!("{} normals", object_normals.len()),
+        });
+    }
+    check_finite(object_points, "object points")?;
+    let model = CollisionModel {
+        gripper: *gripper,
+        contact_tolerance: options.contact_tolerance,
+        pregrasp_margin: options.pregrasp_margin,
+        approach_distance: options.approach_distance,
+        table: options.table.map(|t| TablePlane {
+            offset: t.offset + options.table_clearance,
+            ..t
+        }),
+    };
+    model.validate()?;
+    check_options(options, gripper)?;
+    let cone = FrictionCone::new(options.friction)?;
+    let pads = PadShifts::new(gripper, options.locomo_radius, options.locomo_sigma)?;
+    let (begi, opposite, pairs) = closing_cell_pairs(
+        object_normals,
+        gripper,
+        options.bandwidth,
+        options.correlation_threshold,
+    )?;
+    // closing_cell_pairs has checked the normals: none is zero or non-finite.
+    let normals: Vec<Vec3> = object_normals
+        .iter()
+        .map(|n| super::vec3::normalize(*n))
+        .collect();
+
+    let mut stats = PlanStats {
+        cell_pairs: pairs.len(),
+        ..Default::default()
+    };
+    let empty = |stats: PlanStats, reason: String| GraspPlan {
+        grasps: Vec::new(),
+        reason: Some(reason),
+        stats,
+    };
+    if pairs.is_empty() {
+        return Ok(empty(
+            stats,
+            "no two opposite surface directions of the object (no antipodal BEGI cells above the correlation threshold)".into(),
+        ));
+    }
+
+    // The scene near the object: nothing farther can touch the gripper.
+    let scene: Vec<Vec3> = match scene_points {
+        Some(s) => {
+            check_finite(s, "scene points")?;
+            s.to_vec()
+        }
+        None => object_points.to_vec(),
+    };
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in object_points {
+        for i in 0..3 {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    let [px, py, pz] = gripper.palm_size;
+    let reach = (0.25 * (px * px + py * py)).sqrt()
+        + 0.5 * gripper.pad_length
+        + pz
+        + options.approach_distance
+        + 0.5 * gripper.max_opening;
+    let near: Vec<usize> = (0..scene.len())
+        .filter(|&i| (0..3).all(|k| scene[i][k] >= lo[k] - reach && scene[i][k] <= hi[k] + reach))
+        .collect();
+    let scene: Vec<Vec3> = near.iter().map(|&i| scene[i]).collect();
+    stats.scene_points = scene.len();
+    let object_tree = KdTree::build(object_points)?;
+    // Which object point each scene point is (none: another object's).
+    let scene_object: Vec<Option<usize>> = match scene_points {
+        Some(_) => {
+            let limit = options.object_tolerance;
+            scene
+                .par_iter()
+                .map(|&p| object_tree.nearest_within(p, limit).map(|nb| nb.index))
+                .collect()
+        }
+        None => near.iter().map(|&i| Some(i)).collect(),
+    };
+    let foreign: Vec<bool> = scene_object.iter().map(|o| o.is_none()).collect();
+    let check_foreign = options.reject_foreign_between_pads && foreign.iter().any(|&f| f);
+
+    // LoCoMo shifts of every object point (a settled contact can be any).
+    let all: Vec<usize> = (0..object_points.len()).collect();
+    let shifts = surface_shifts(
+        &object_tree,
+        object_points,
+        &normals,
+        &all,
+        options.locomo_radius,
+    );
+
+    stats.orientations = pairs.len() * options.rotations_about_axis;
+
+    let width_range = (gripper.min_opening.max(1e-4), model.max_width());
+    let context = Context {
+        object_points,
+        normals: &normals,
+        shifts: &shifts,
+        gripper,
+        options,
+        model: &model,
+        cone: &cone,
+        pads: &pads,
+        width_range,
+        scene: &scene,
+        scene_object: &scene_object,
+        foreign: &foreign,
+        check_foreign,
+    };
+    // Per cell pair (in parallel): the scene projected once on the closing
+    // axis and its perpendicular basis, then each approach about the axis.
+    let steps = options.rotations_about_axis;
+    let per_orientation: Vec<(Vec<Grasp>, usize, usize, [usize; 8])> = pairs
+        .par_iter()
+        .map_init(
+            || (HandFrameGrid::new(options.collision_cell), Vec::new()),
+            |(grid, projected), p| {
+                fn points(m: &Begi, c: usize) -> &[usize] {
+                    &m.point_indices[m.cell_start[c]..m.cell_start[c + 1]]
+                }
+                let closing = closing_axis(&begi, &opposite, &normals, p.cell, options.bandwidth);
+                let (first, second) = closing_basis(closing);
+                let mut projection = Projection {
+                    closing,
+                    first,
+                    second,
+                    values: projected,
+                    ready: false,
+                };
+                (0..steps)
+                    .map(|k| {
+                        let (s, c) = approach_angle(k, steps).sin_cos();
+                        let axes = frame_about(closing, first, second, c, s);
+                        context.orientation(
+                            grid,
+                            &mut projection,
+                            (&axes, c, s),
+                            points(&begi, p.cell),
+                            points(&opposite, p.cell),
+                        )
+                    })
+                    .collect::<Vec<_>>()
+            },
+        )
+        .flatten_iter()
+        .collect();
+    let mut grasps = Vec::new();
+    for (list, n_pairs, n_candidates, rejected) in per_orientation {
+        for k in 0..4 {
+            stats.rejected[k] += rejected[k];
+            stats.unsettled[k] += rejected[4 + k];
+        }
+        stats.contact_pairs += n_pairs;
+        stats.candidates += n_candidates;
+        stats.collision_free += list.len();
+        grasps.extend(list);
+    }
+    let mut grasps = merge_and_sort(grasps, options.merge_distance, options.merge_angle);
+    stats.merged = grasps.len();
+    if options.max_grasps > 0 {
+        grasps.truncate(options.max_grasps);
+    }
+    let reason = if !grasps.is_empty() {
+        None
+    } else if stats.contact_pairs == 0 {
+        Some(format!(
+            "no pair of opposite contacts fits between the jaws (width up to {:.3} m) in force closure (friction {}): the object is wider than the gripper opens wherever its surfaces face each other",
+            width_range.1, options.friction
+        ))
+    } else {
+        Some(format!(
+            "all {} candidate grasps collide with the scene or the table",
+            stats.candidates
+        ))
+    };
+    Ok(GraspPlan {
+        grasps,
+        reason,
+        stats,
+    })
+}
+
+/// What every orientation's work reads.
+struct Context<'a> {
+    object_points: &'a [Vec3],
+    normals: &'a [Vec3],
+    shifts: &'a [Vec3],
+    gripper: &'a ParallelJawGripper,
+    options: &'a GraspOptions,
+    model: &'a CollisionModel,
+    cone: &'a FrictionCone,
+    pads: &'a PadShifts,
+    width_range: (f64, f64),
+    scene: &'a [Vec3],
+    scene_object: &'a [Option<usize>],
+    foreign: &'a [bool],
+    check_foreign: bool,
+}
+
+/// The scene projected on a closing axis's basis: `(first, second, closing)`
+/// coordinates of every point, filled on first use.
+struct Projection<'a> {
+    closing: Vec3,
+    first: Vec3,
+    second: Vec3,
+    values: &'a mut Vec<Vec3>,
+    ready: bool,
+}
+
+impl Projection<'_> {
+    fn fill(&mut self, scene: &[Vec3]) {
+        if self.ready {
+            return;
+        }
+        let (e1, e2, d) = (self.first, self.second, self.closing);
+        self.values.clear();
+        self.values.extend(scene.iter().map(|&p| {
+            [
+                super::vec3::dot(p, e1),
+                super::vec3::dot(p, e2),
+                super::vec3::dot(p, d),
+            ]
+        }));
+        self.ready = true;
+    }
+}
+
+/// A contact candidate in the hand frame.
+#[derive(Clone, Copy)]
+struct HandPoint {
+    index: usize,
+    p: Vec3,
+    n: Vec3,
+}
+
+impl Context<'_> {
+    /// The collision-free grasps of one hand orientation, with the number of
+    /// contact pairs and of candidates checked.
+    fn orientation(
+        &self,
+        grid: &mut HandFrameGrid,
+        projection: &mut Projection<'_>,
+        (axes, c, s): (&[Vec3; 3], f64, f64),
+        finger0: &[usize],
+        finger1: &[usize],
+    ) -> (Vec<Grasp>, usize, usize, [usize; 8]) {
+        let to_hand = |&i: &usize| HandPoint {
+            index: i,
+            p: to_frame(axes, self.object_points[i]),
+            n: to_frame(axes, self.normals[i]),
+        };
+        let a: Vec<HandPoint> = finger0.iter().map(to_hand).collect();
+        let b: Vec<HandPoint> = finger1.iter().map(to_hand).collect();
+        let pairs = self.contact_pairs(&a, &b);
+        if pairs.is_empty() {
+            return (Vec::new(), 0, 0, [0; 8]);
+        }
+        let seeds = self.wrist_poses(&a, &b, &pairs, axes);
+        // Only scene points across the approach axis from some seed can touch the hand.
+        let [px, py, _] = self.gripper.palm_size;
+        let reach_y = 0.5 * (py + self.gripper.max_opening) + self.gripper.pad_thickness;
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for (seed, _) in &seeds {
+            for k in 0..2 {
+                lo[k] = lo[k].min(seed.tcp_hand[k]);
+                hi[k] = hi[k].max(seed.tcp_hand[k]);
+            }
+        }
+        let window = (
+            [lo[0] - 0.5 * px, lo[1] - reach_y],
+            [hi[0] + 0.5 * px, hi[1] + reach_y],
+        );
+        projection.fill(self.scene);
+        let values = &projection.values;
+        grid.rebuild_from(self.scene.len(), self.foreign, window, |i| {
+            let [u, v, y] = values[i];
+            [c * v - s * u, y, c * u + s * v]
+        });
+        let mut settled: CellMap<[i64; 3], Candidate> = CellMap::default();
+        let mut unsettled = [0usize; 4];
+        let cell = self.options.merge_distance.max(1e-4);
+        let mut tried: std::collections::HashSet<[i64; 3], BuildHasherDefault<CellHasher>> =
+            Default::default();
+        for (seed, z_lo) in &seeds {
+            // From the deepest pose the palm allows to the shallowest that keeps
+            // the seed on the pads, evenly, at least a slide step apart.
+            let top = self.deepest(grid, seed);
+            let slides = self.options.max_slides;
+            let step = if slides > 1 {
+                self.options
+                    .slide_step
+                    .max((top - z_lo) / (slides - 1) as f64)
+            } else {
+                f64::INFINITY
+            };
+            for s in 0..slides {
+                let z = top - s as f64 * step;
+                if z < z_lo - 1e-12 {
+                    break;
+                }
+                let mut slid = *seed;
+                slid.tcp_hand[2] = z;
+                // Seeds that put the pads on the same columns settle alike.
+                let [x, y, _] = slid.tcp_hand;
+                let column = [
+                    (x / cell).floor() as i64,
+                    (y / (4.0 * cell)).floor() as i64,
+                    (z / cell).floor() as i64,
+                ];
+                if !tried.insert(column) {
+                    continue;
+                }
+                let c = match self.settle(grid, &slid, &a, &b, axes) {
+                    Ok(c) => c,
+                    Err(why) => {
+                        unsettled[why as usize] += 1;
+                        continue;
+                    }
+                };
+                settled
+                    .entry(c.key)
+                    .and_modify(|o| {
+                        if c.score > o.score || (c.score == o.score && c.contacts < o.contacts) {
+                            *o = c;
+                        }
+                    })
+                    .or_insert(c);
+            }
+        }
+        let mut candidates: Vec<Candidate> = settled.into_values().collect();
+        candidates.sort_by_key(|c| c.key);
+        let n_candidates = candidates.len();
+        let mut out = Vec::new();
+        let mut rejected = [0usize; 4];
+        for c in candidates {
+            let tcp = from_frame(axes, c.tcp_hand);
+            if !self.model.clear_of_table(axes, tcp, c.width) {
+                rejected[0] += 1;
+                continue;
+            }
+            let regions = self.model.regions(c.width);
+            if let Some(part) = grid.first_collision(&regions, c.tcp_hand, self.check_foreign) {
+                rejected[part as usize] += 1;
+                continue;
+            }
+            out.push(Grasp {
+                axes: *axes,
+                tcp,
+                width: c.width,
+                score: c.score,
+                contacts: c.points.map(|q| from_frame(axes, q)),
+                normals: c.normals.map(|n| from_frame(axes, n)),
+            });
+        }
+        let mut counts = [0usize; 8];
+        counts[..4].copy_from_slice(&rejected);
+        counts[4..].copy_from_slice(&unsettled);
+        (out, pairs.len(), n_candidates, counts)
+    }
+
+    /// The object point of scene point `s` (settled contacts are object points).
+    fn object_index(&self, s: usize) -> usize {
+        self.scene_object[s].expect("settled contacts lie on the object")
+    }
+}
+
+/// The closing axis of a cell pair: the mean of finger 0's candidate normals
+/// and of finger 1's reversed (so that flat opposite faces meet the pads
+/// square), or the cell centre if they cancel.
+fn closing_axis(
+    begi: &Begi,
+    opposite: &Begi,
+    normals: &[Vec3],
+    cell: usize,
+    bandwidth: usize,
+) -> Vec3 {
+    let mut sum = [0.0; 3];
+    for (map, sign) in [(begi, 1.0), (opposite, -1.0)] {
+        for &i in &map.point_indices[map.cell_start[cell]..map.cell_start[cell + 1]] {
+            for k in 0..3 {
+                sum[k] += sign * normals[i][k];
+            }
+        }
+    }
+    if super::vec3::norm(sum) > 1e-9 {
+        super::vec3::normalize(sum)
+    } else {
+        cell_direction(cell, bandwidth)
+    }
+}
