@@ -40,9 +40,12 @@ from .visibility import DepthMaps
 FloatArray = NDArray[np.float64]
 
 #: A pose scoring at least this is taken as the object being present. Chosen on
-#: simulated heaps with benches/pose_accuracy.py, where the scores of right poses
-#: and of absent objects still overlap: any threshold trades one error for the other.
-DEFAULT_PRESENCE_THRESHOLD = 0.8
+#: simulated heaps with benches/pose_accuracy.py (10 heaps of 6 per object set):
+#: right poses score 0.9-1.0 mostly, but 0.65-0.8 for the YCB bowl and mug (the
+#: stereo camera leaves their insides half unseen), and the best pose of an
+#: absent object reaches 0.8 where a similar object stands in for it, so any
+#: threshold still trades one error for the other.
+DEFAULT_PRESENCE_THRESHOLD = 0.75
 #: A visible model point is explained by a scene point this close (m) with a
 #: normal within NORMAL_COS: tight, because a refined right pose lies within the
 #: sensor noise and sampling of the scene while a wrong one rarely does.
