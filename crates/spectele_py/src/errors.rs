@@ -37,17 +37,40 @@ fn raise(py: Python<'_>, class: &str, message: String) -> PyErr {
     }
 }
 
+/// An error of a core crate, with the `spectele.errors` class it maps to.
+pub trait CoreError: std::fmt::Display {
+    /// Name of the `spectele.errors` class.
+    fn class(&self) -> &'static str;
+    /// The crate's part of spectele, for the message of a caught panic.
+    const PART: &'static str;
+}
+
+impl CoreError for SpectralError {
+    fn class(&self) -> &'static str {
+        class_name(self)
+    }
+    const PART: &'static str = "core";
+}
+
+impl CoreError for haptic_loop::HapticError {
+    fn class(&self) -> &'static str {
+        haptic_class_name(self)
+    }
+    const PART: &'static str = "haptic loop";
+}
+
 /// Runs `work` without the GIL, turning core errors into exceptions and any
 /// panic into `SpecteleError` (a panic must never unwind into Python).
-pub fn run_released<T, F>(py: Python<'_>, work: F) -> PyResult<T>
+pub fn run_released<T, E, F>(py: Python<'_>, work: F) -> PyResult<T>
 where
-    F: FnOnce() -> spectral_core::Result<T> + Send,
+    F: FnOnce() -> Result<T, E> + Send,
     T: Send,
+    E: CoreError + Send,
 {
     let outcome = py.allow_threads(|| catch_unwind(AssertUnwindSafe(work)));
     match outcome {
         Ok(Ok(value)) => Ok(value),
-        Ok(Err(error)) => Err(to_py_err(py, error)),
+        Ok(Err(error)) => Err(raise(py, error.class(), error.to_string())),
         Err(panic) => {
             let detail = panic
                 .downcast_ref::<&str>()
@@ -57,7 +80,7 @@ where
             Err(raise(
                 py,
                 "SpecteleError",
-                format!("internal error in spectele's core: {detail}"),
+                format!("internal error in spectele's {}: {detail}", E::PART),
             ))
         }
     }
@@ -81,29 +104,4 @@ fn haptic_class_name(error: &haptic_loop::HapticError) -> &'static str {
 /// A Python exception of the class that matches a haptic-loop `error`.
 pub fn haptic_to_py_err(py: Python<'_>, error: haptic_loop::HapticError) -> PyErr {
     raise(py, haptic_class_name(&error), error.to_string())
-}
-
-/// [`run_released`] for work of the haptic loop.
-pub fn run_released_haptic<T, F>(py: Python<'_>, work: F) -> PyResult<T>
-where
-    F: FnOnce() -> haptic_loop::Result<T> + Send,
-    T: Send,
-{
-    let outcome = py.allow_threads(|| catch_unwind(AssertUnwindSafe(work)));
-    match outcome {
-        Ok(Ok(value)) => Ok(value),
-        Ok(Err(error)) => Err(haptic_to_py_err(py, error)),
-        Err(panic) => {
-            let detail = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            Err(raise(
-                py,
-                "SpecteleError",
-                format!("internal error in spectele's haptic loop: {detail}"),
-            ))
-        }
-    }
 }

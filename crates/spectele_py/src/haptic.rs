@@ -18,7 +18,7 @@ use numpy::PyUntypedArrayMethods;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 
-use crate::errors::{haptic_to_py_err, run_released_haptic};
+use crate::errors::{haptic_to_py_err, run_released};
 
 fn shape_error(what: &'static str, expected: &str, got: &[usize]) -> HapticError {
     HapticError::ShapeMismatch {
@@ -56,7 +56,7 @@ fn pose_stack(
         return Err(haptic_to_py_err(py, shape_error(what, "(N, 4, 4)", s)));
     }
     let flat: Vec<f64> = a.as_array().iter().copied().collect();
-    run_released_haptic(py, || isometries_from_flat(&flat, what))
+    run_released(py, || isometries_from_flat(&flat, what))
 }
 
 fn twist(py: Python<'_>, a: &PyReadonlyArray1<'_, f64>, what: &'static str) -> PyResult<Twist> {
@@ -117,7 +117,7 @@ impl GraspIndex {
     ) -> PyResult<Self> {
         let poses = pose_stack(py, &poses, "grasp poses")?;
         let scores = scores.as_slice()?.to_vec();
-        let inner = run_released_haptic(py, || GraspSet::new(&poses, &scores))?;
+        let inner = run_released(py, || GraspSet::new(&poses, &scores))?;
         Ok(Self {
             inner: Arc::new(inner),
         })
@@ -133,9 +133,9 @@ impl GraspIndex {
     ) -> PyResult<Ranked<'py>> {
         let hand = pose(py, &T_world_hand, "T_world_hand")?;
         let set = self.inner.clone();
-        let ranked = run_released_haptic(py, move || {
+        let ranked = run_released(py, move || {
             let mut r = Reranker::new(k)?;
-            Ok(r.rerank(&set, &hand).to_vec())
+            Ok::<_, haptic_loop::HapticError>(r.rerank(&set, &hand).to_vec())
         })?;
         Ok((
             ranked
@@ -324,7 +324,7 @@ impl HapticLoop {
         self.inputs.path.post(lock(&self.path).clone());
         let start = self.config.sim_start_pose();
         let config = &self.config;
-        let lp = run_released_haptic(py, || {
+        let lp = run_released(py, || {
             let device = config.device_backend(start)?;
             let robot = config.robot_backend(start)?;
             RunningLoop::start(settings, engine, device, robot)
