@@ -53,6 +53,9 @@ EXPLAINED_DISTANCE = 0.002
 NORMAL_COS = 0.7
 #: The default search voxel lets the model's thinnest extent span this many.
 SEARCH_VOXELS_ACROSS = 5
+#: Bandwidth of the regions' SO(3) correlations: a region holds one object or
+#: two, whose peaks stand out at a coarser grid (ICP takes the last degrees).
+REGION_BANDWIDTH = 16
 #: Translation peaks kept per rotation are at least this many search voxels apart.
 TRANSLATION_PEAK_GAP = 3
 #: Of the candidates refined, this many are the best by quick fitness alone.
@@ -177,6 +180,8 @@ class PoseEstimator:
         self._tan_half_fov = (float(np.tan(fov[0] / 2)), float(np.tan(fov[1] / 2)))
         self.presence_threshold = presence_threshold
         self._g_lm = sh_coefficients(egi(model.normals, bandwidth))
+        self.region_bandwidth = min(bandwidth, REGION_BANDWIDTH)
+        self._region_g_lm = sh_coefficients(egi(model.normals, self.region_bandwidth))
         search_points, search_normals, _ = voxel_downsample(
             model.points, self.search_voxel, normals=model.normals
         )
@@ -247,9 +252,9 @@ class PoseEstimator:
             local, local_deltas = regional_candidates(
                 scene.points,
                 scene.normals,
-                self._g_lm,
+                self._region_g_lm,
                 self._search_points,
-                bandwidth=self.bandwidth,
+                bandwidth=self.region_bandwidth,
                 radius=self.radius,
                 search_voxel=self.search_voxel,
                 rotations_per_region=self.region_rotations,
