@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _core
-from ._config import Gains, Limits, controller_config, pose_matrix, pose_stack, twist_vector
-from .rerank import GraspIndex
+from ._config import Gains, Limits, controller_config, pose_matrix, twist_vector
+from ._task_inputs import TaskInputs
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class ControllerStep:
     path_s: float | None
 
 
-class HapticController:
+class HapticController(TaskInputs):
     """The controller of the haptic loop, stepped by Python (see the module
     documentation). Gains, limits and the device workspace
     (``T_world_devicebase``, ``scale``) have the loop's defaults when not given.
@@ -68,36 +68,12 @@ class HapticController:
             scale=scale,
             guidance=guidance,
         )
-        self._native = _core.HapticController(json.dumps(config))
-
-    @property
-    def guidance(self) -> bool:
-        """Whether assisted mode is on (it applies while a path is set)."""
-        return self._native.guidance
-
-    @guidance.setter
-    def guidance(self, on: bool) -> None:
-        self._native.guidance = bool(on)
+        self._native: _core.HapticController = _core.HapticController(json.dumps(config))
 
     @property
     def passivity_energy(self) -> float | None:
         """Energy seen by the passivity observer (J), None when it is off."""
         return self._native.passivity_energy
-
-    def set_grasps(self, grasps: Any, scores: Any = None) -> None:
-        """Grasps to re-rank each tick: a :class:`GraspIndex`, a GraspSet or an (N, 4, 4) array."""
-        index = grasps if isinstance(grasps, GraspIndex) else GraspIndex(grasps, scores)
-        self._native.set_grasps(index._native)
-
-    def clear_grasps(self) -> None:
-        self._native.clear_grasps()
-
-    def set_path(self, waypoints: Any) -> None:
-        """The reference path: (M, 4, 4) waypoints ``T_world_tcp`` in order (M >= 2)."""
-        self._native.set_path(pose_stack(waypoints, "path waypoints"))
-
-    def clear_path(self) -> None:
-        self._native.clear_path()
 
     def step(
         self,

@@ -13,8 +13,8 @@ from typing import Any
 
 from .. import _core
 from ..errors import ShapeError
-from ._config import Gains, Limits, controller_config, pose_stack
-from .rerank import GraspIndex
+from ._config import Gains, Limits, controller_config
+from ._task_inputs import TaskInputs
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ class LoopStatistics:
 _BACKENDS = ("sim", "shm", "udp")
 
 
-class HapticLoop:
+class HapticLoop(TaskInputs):
     """The 1 kHz loop on its own thread, with the device and robot backends
     ``"sim"`` (built-in simulation), ``"shm"`` (a shared-memory region, see
     ``haptic_loop::shm``) or ``"udp"`` (drivers speaking the loop's protocol).
@@ -156,7 +156,7 @@ class HapticLoop:
                 section["mode"] = robot_mode
             config[side] = section
         config.update(extra or {})
-        self._native = _core.HapticLoop(json.dumps(config))
+        self._native: _core.HapticLoop = _core.HapticLoop(json.dumps(config))
 
     def start(self) -> None:
         """Starts the loop thread (:class:`~spectele.errors.LoopStateError` if it runs)."""
@@ -169,29 +169,6 @@ class HapticLoop:
     @property
     def running(self) -> bool:
         return self._native.running
-
-    @property
-    def guidance(self) -> bool:
-        return self._native.guidance
-
-    @guidance.setter
-    def guidance(self, on: bool) -> None:
-        self._native.guidance = bool(on)
-
-    def set_grasps(self, grasps: Any, scores: Any = None) -> None:
-        """Grasps re-ranked every tick (a :class:`GraspIndex`, a GraspSet or (N, 4, 4))."""
-        index = grasps if isinstance(grasps, GraspIndex) else GraspIndex(grasps, scores)
-        self._native.set_grasps(index._native)
-
-    def clear_grasps(self) -> None:
-        self._native.clear_grasps()
-
-    def set_path(self, waypoints: Any) -> None:
-        """The reference path, (M, 4, 4) waypoints ``T_world_tcp``."""
-        self._native.set_path(pose_stack(waypoints, "path waypoints"))
-
-    def clear_path(self) -> None:
-        self._native.clear_path()
 
     def statistics(self) -> LoopStatistics:
         """Statistics so far, with the current mode, best grasp and path parameter."""
