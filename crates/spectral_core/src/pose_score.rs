@@ -54,39 +54,32 @@ pub fn visible_surface_fitness(
     validate_points(viewpoints, "viewpoints")?;
     check_tolerances(inlier_distance, normal_cos)?;
     let explains = Explains::new(scene, inlier_distance);
-    // 0: not facing, 1: facing, 2: facing and explained.
-    let classify = |(p, n): (&[f64; 3], &[f64; 3])| -> u8 {
-        let p = add(apply(&rotation, *p), translation);
-        let n = apply(&rotation, *n);
-        if !viewpoints.iter().any(|v| dot(n, sub(*v, p)) > 0.0) {
-            return 0;
-        }
-        1 + u8::from(explains.point(p, n, normal_cos))
+    let count = |(p, n): (&[f64; 3], &[f64; 3])| {
+        counts(
+            &explains,
+            viewpoints,
+            normal_cos,
+            &rotation,
+            translation,
+            p,
+            n,
+        )
     };
     let (facing, explained) = if model_points.len() >= PARALLEL_MIN_POINTS {
         model_points
             .par_iter()
             .zip(model_normals.par_iter())
             .with_min_len(512)
-            .map(|pair| tally(classify(pair)))
+            .map(count)
             .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
     } else {
         model_points
             .iter()
             .zip(&model_normals)
-            .map(|pair| tally(classify(pair)))
+            .map(count)
             .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
     };
-    let fitness = if facing == 0 {
-        0.0
-    } else {
-        explained as f64 / facing as f64
-    };
-    Ok(Fitness {
-        fitness,
-        facing,
-        explained,
-    })
+    Ok(Fitness::from_counts(facing, explained))
 }
 
 /// The visible-surface fitness of many poses of one model (a candidate list),
@@ -118,23 +111,18 @@ pub fn visible_surface_fitness_batch(
                 .iter()
                 .zip(&model_normals)
                 .map(|(p, n)| {
-                    let p = add(apply(rotation, *p), *translation);
-                    let n = apply(rotation, *n);
-                    if !viewpoints.iter().any(|v| dot(n, sub(*v, p)) > 0.0) {
-                        return (0, 0);
-                    }
-                    tally(1 + u8::from(explains.point(p, n, normal_cos)))
+                    counts(
+                        &explains,
+                        viewpoints,
+                        normal_cos,
+                        rotation,
+                        *translation,
+                        p,
+                        n,
+                    )
                 })
                 .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-            Fitness {
-                fitness: if facing == 0 {
-                    0.0
-                } else {
-                    explained as f64 / facing as f64
-                },
-                facing,
-                explained,
-            }
+            Fitness::from_counts(facing, explained)
         })
         .collect())
 }
@@ -223,10 +211,39 @@ fn check_tolerances(inlier_distance: f64, normal_cos: f64) -> Result<()> {
     Ok(())
 }
 
-/// (facing, explained) counts of one classified point.
+/// (facing, explained) counts of one model point under `[rotation | translation]`:
+/// (0, 0) when its normal faces no viewpoint, (1, 1) when the scene explains it.
 #[inline]
-fn tally(class: u8) -> (usize, usize) {
-    (usize::from(class >= 1), usize::from(class == 2))
+fn counts(
+    explains: &Explains<'_>,
+    viewpoints: &[[f64; 3]],
+    normal_cos: f64,
+    rotation: &[[f64; 3]; 3],
+    translation: [f64; 3],
+    p: &[f64; 3],
+    n: &[f64; 3],
+) -> (usize, usize) {
+    let p = add(apply(rotation, *p), translation);
+    let n = apply(rotation, *n);
+    if !viewpoints.iter().any(|v| dot(n, sub(*v, p)) > 0.0) {
+        return (0, 0);
+    }
+    (1, usize::from(explains.point(p, n, normal_cos)))
+}
+
+impl Fitness {
+    fn from_counts(facing: usize, explained: usize) -> Self {
+        let fitness = if facing == 0 {
+            0.0
+        } else {
+            explained as f64 / facing as f64
+        };
+        Self {
+            fitness,
+            facing,
+            explained,
+        }
+    }
 }
 
 #[cfg(test)]
