@@ -154,6 +154,23 @@ class SceneIndex:
         """Per model point: a scene point within ``inlier_distance`` agrees with it."""
     def __len__(self) -> int: ...
 
+# Reverse evidence against a pose (crates/spectele_py/src/overhang.rs).
+class ModelSurface:
+    """A model's surface indexed once in its own frame."""
+
+    def __init__(self, points: _F64, normals: _F64) -> None: ...
+    def overhang(
+        self,
+        scene: SceneIndex,
+        transforms: _F64,
+        explained_distance: float,
+        band: tuple[float, float],
+        plane_tolerance: float,
+        normal_cos: float,
+    ) -> tuple[NDArray[np.uint64], NDArray[np.uint64]]:
+        """Per pose: scene points going on past the model's edge, and those it explains."""
+    def __len__(self) -> int: ...
+
 # The haptic loop (crates/spectele_py/src/haptic.rs).
 class GraspIndex:
     """Grasp poses (N, 4, 4) and scores (N,) indexed by position."""

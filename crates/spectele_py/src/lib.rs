@@ -9,6 +9,7 @@ mod convert;
 mod errors;
 mod grasp;
 mod haptic;
+mod overhang;
 mod pose;
 mod pose_regions;
 mod spectral;
@@ -34,6 +35,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cloud::estimate_normals, m)?)?;
     m.add_function(wrap_pyfunction!(cloud::voxel_downsample, m)?)?;
     m.add_class::<pose::SceneIndex>()?;
+    m.add_class::<overhang::ModelSurface>()?;
     m.add_class::<visibility::DepthMaps>()?;
     m.add_function(wrap_pyfunction!(pose_regions::regional_candidates, m)?)?;
     m.add_class::<haptic::GraspIndex>()?;

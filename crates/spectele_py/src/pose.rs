@@ -55,7 +55,7 @@ fn matrix4(
 }
 
 /// A (K, 4, 4) array as row-major matrices.
-fn matrix4_list(
+pub(crate) fn matrix4_list(
     py: Python<'_>,
     array: &PyReadonlyArray3<'_, f64>,
     what: &'static str,
@@ -82,7 +82,7 @@ fn matrix4_list(
 /// ICP runs and fitness scores.
 #[pyclass(name = "SceneIndex", module = "spectele._core", frozen)]
 pub struct SceneIndex {
-    inner: CoreSceneIndex,
+    pub(crate) inner: CoreSceneIndex,
 }
 
 #[pymethods]

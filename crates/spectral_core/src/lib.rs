@@ -16,6 +16,7 @@
 //! - [`icp`]: point-to-plane ICP against a scene indexed once ([`icp::SceneIndex`]).
 //! - [`rigid`]: rigid transforms as 4x4 matrices and the 3-vector arithmetic of the pose code.
 //! - [`pose_score`]: the visible-surface fitness of a pose against the scene.
+//! - [`pose_overhang`]: reverse evidence, scene surface going on past a posed model's edge.
 //! - [`visibility`]: per-camera depth maps, and which points of a posed model the cameras could see.
 //! - [`grasp`]: SpectGRASP parallel-jaw grasp planning ranked by LoCoMo.
 //!
@@ -32,6 +33,7 @@ pub mod kdtree;
 pub mod memory;
 pub mod normals;
 pub mod phase_correlation;
+pub mod pose_overhang;
 pub mod pose_regions;
 pub mod pose_score;
 pub mod pose_search;

@@ -114,6 +114,11 @@ pub(crate) fn apply(r: &[[f64; 3]; 3], p: [f64; 3]) -> [f64; 3] {
     [dot(r[0], p), dot(r[1], p), dot(r[2], p)]
 }
 
+/// The transpose of `r`: the inverse of a rotation.
+pub(crate) fn transpose(r: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|i| [r[0][i], r[1][i], r[2][i]])
+}
+
 pub(crate) fn mat_mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     let mut c = [[0.0; 3]; 3];
     for i in 0..3 {

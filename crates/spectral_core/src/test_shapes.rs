@@ -16,9 +16,29 @@ const BOXES: [([f64; 3], [f64; 3]); 3] = [
 /// About `n` points sampled uniformly on the outer surface of the boxes,
 /// with outward normals; points inside another box are dropped.
 pub fn three_boxes(n: usize, seed: u64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    boxes_surface(&BOXES, n, seed)
+}
+
+/// About `n` points sampled uniformly on the surface of the box with corners
+/// `lo` and `hi`, with outward normals.
+pub fn box_surface(
+    lo: [f64; 3],
+    hi: [f64; 3],
+    n: usize,
+    seed: u64,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    boxes_surface(&[(lo, hi)], n, seed)
+}
+
+/// About `n` points on the outer surface of the union of `boxes`.
+fn boxes_surface(
+    boxes: &[([f64; 3], [f64; 3])],
+    n: usize,
+    seed: u64,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut faces = Vec::new();
-    for (lo, hi) in BOXES {
+    for &(lo, hi) in boxes {
         for axis in 0..3 {
             let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
             let area = (hi[u] - lo[u]) * (hi[v] - lo[v]);
@@ -36,10 +56,10 @@ pub fn three_boxes(n: usize, seed: u64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
                 p[a] = rng.gen_range(lo[a]..hi[a]);
             }
             p[axis] = if sign > 0.0 { hi[axis] } else { lo[axis] };
-            let inside_other = BOXES
+            let inside_other = boxes
                 .iter()
                 .any(|(l, h)| (0..3).all(|a| p[a] > l[a] + 1e-12 && p[a] < h[a] - 1e-12));
-            let on_shared_face = BOXES
+            let on_shared_face = boxes
                 .iter()
                 .filter(|(l, h)| (l, h) != (&lo, &hi))
                 .any(|(l, h)| (0..3).all(|a| p[a] >= l[a] - 1e-12 && p[a] <= h[a] + 1e-12));

@@ -13,8 +13,6 @@
 //! both of its views see, so it sees a point only when its partner view, one
 //! baseline along its x axis, does as well.
 
-use std::collections::HashMap;
-
 use crate::error::{Result, SpectralError};
 use crate::euler::Matrix3;
 use crate::icp::validate_points;
@@ -112,28 +110,14 @@ impl DepthMaps {
     pub fn visible(&self, points: &[[f64; 3]], normals: &[[f64; 3]], tolerance: f64) -> Vec<bool> {
         let mut visible = vec![false; points.len()];
         let mut by_camera = vec![true; points.len()];
-        let mut nearest: HashMap<[i64; 2], f64> = HashMap::new();
-        let mut pixels: Vec<Option<([i64; 2], f64)>> = Vec::with_capacity(points.len());
+        let mut buffer = ModelDepth::default();
         for views in &self.cameras {
             by_camera.fill(true);
             for frame in views {
-                nearest.clear();
-                pixels.clear();
-                for (p, n) in points.iter().zip(normals) {
-                    let to_camera = sub(frame.origin, *p);
-                    let facing =
-                        dot(*n, to_camera) > MIN_FACING_COS * norm(to_camera) && frame.in_view(*p);
-                    let pixel = facing.then(|| {
-                        let (pixel, range) = frame.project(*p, self.pixel);
-                        let best = nearest.entry(pixel).or_insert(f64::INFINITY);
-                        *best = best.min(range);
-                        (pixel, range)
-                    });
-                    pixels.push(pixel);
-                }
-                for (seen, pixel) in by_camera.iter_mut().zip(&pixels) {
+                buffer.fill(frame, points, normals, self.pixel);
+                for (seen, pixel) in by_camera.iter_mut().zip(&buffer.pixels) {
                     *seen &= pixel.is_some_and(|(pixel, range)| {
-                        let unhidden = range <= nearest[&pixel] + tolerance;
+                        let unhidden = range <= buffer.nearest(pixel) + tolerance;
                         // Not behind a nearer scene surface (no scene point: infinite depth).
                         unhidden && frame.depth_at(pixel) >= range - tolerance
                     });
@@ -144,6 +128,85 @@ impl DepthMaps {
             }
         }
         visible
+    }
+}
+
+/// The posed model's own z-buffer in one view: the pixel and range of each
+/// facing point in view, and the nearest range per pixel. Dense over the box
+/// of pixels the model covers (tens of pixels a side, as a rule); sparse
+/// (sorted pixels) when that box is far larger than the points, as for a
+/// camera that sees all around and a model seen at a wide angle.
+#[derive(Default)]
+struct ModelDepth {
+    pixels: Vec<Option<([i64; 2], f64)>>,
+    lo: [i64; 2],
+    size: [i64; 2],
+    dense: Vec<f64>,
+    sparse: Vec<([i64; 2], f64)>,
+}
+
+/// The dense box may hold this many cells per point (and this many at least).
+const DENSE_CELLS_PER_POINT: i64 = 64;
+const DENSE_CELLS_MIN: i64 = 1 << 16;
+
+impl ModelDepth {
+    fn fill(&mut self, frame: &Frame, points: &[[f64; 3]], normals: &[[f64; 3]], pixel: f64) {
+        self.pixels.clear();
+        let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+        for (p, n) in points.iter().zip(normals) {
+            let to_camera = sub(frame.origin, *p);
+            let facing = dot(*n, to_camera) > MIN_FACING_COS * norm(to_camera) && frame.in_view(*p);
+            let projected = facing.then(|| frame.project(*p, pixel));
+            if let Some((px, _)) = projected {
+                for k in 0..2 {
+                    lo[k] = lo[k].min(px[k]);
+                    hi[k] = hi[k].max(px[k]);
+                }
+            }
+            self.pixels.push(projected);
+        }
+        if lo[0] > hi[0] {
+            (lo, hi) = ([0; 2], [0; 2]);
+        }
+        self.lo = lo;
+        self.size = [0, 1].map(|k| hi[k].saturating_sub(lo[k]).saturating_add(1));
+        let cells = self.size[0].saturating_mul(self.size[1]);
+        let n = points.len() as i64;
+        self.bin(cells <= DENSE_CELLS_MIN.max(DENSE_CELLS_PER_POINT.saturating_mul(n)));
+    }
+
+    /// The nearest range per pixel of the projected points, densely or sparsely.
+    fn bin(&mut self, dense: bool) {
+        self.dense.clear();
+        self.sparse.clear();
+        if dense {
+            let cells = self.size[0] * self.size[1];
+            self.dense.resize(cells as usize, f64::INFINITY);
+            for &(px, range) in self.pixels.iter().flatten() {
+                let c = self.cell(px);
+                self.dense[c] = self.dense[c].min(range);
+            }
+        } else {
+            self.sparse.extend(self.pixels.iter().flatten());
+            self.sparse
+                .sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+            // Sorted by pixel, then range: the first of each pixel is its nearest.
+            self.sparse.dedup_by_key(|e| e.0);
+        }
+    }
+
+    fn cell(&self, pixel: [i64; 2]) -> usize {
+        ((pixel[0] - self.lo[0]) * self.size[1] + (pixel[1] - self.lo[1])) as usize
+    }
+
+    /// The nearest range at a pixel some facing point projected to.
+    fn nearest(&self, pixel: [i64; 2]) -> f64 {
+        if self.sparse.is_empty() {
+            self.dense[self.cell(pixel)]
+        } else {
+            let i = self.sparse.partition_point(|e| e.0 < pixel);
+            self.sparse[i].1
+        }
     }
 }
 
@@ -318,6 +381,8 @@ mod tests {
     use super::*;
     use crate::euler::zyz_to_matrix;
     use crate::test_shapes::three_boxes;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     /// The definition, point by point against every other point: facing and
     /// in view, no facing model point in the same pixel nearer by more than
@@ -432,6 +497,34 @@ mod tests {
             baseline: 0.0,
         };
         assert!(DepthMaps::new(&scene, &[no_baseline], 0.01).is_err());
+    }
+
+    #[test]
+    fn dense_and_sparse_model_depths_agree() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut depth = ModelDepth::default();
+        for _ in 0..500 {
+            let pixel = [rng.gen_range(-20..20), rng.gen_range(-20..20)];
+            depth.pixels.push(Some((pixel, rng.gen_range(0.5..1.5))));
+            depth.pixels.push(None);
+        }
+        (depth.lo, depth.size) = ([-20, -20], [40, 40]);
+        depth.bin(true);
+        let dense: Vec<f64> = depth
+            .pixels
+            .iter()
+            .flatten()
+            .map(|&(p, _)| depth.nearest(p))
+            .collect();
+        depth.bin(false);
+        let sparse: Vec<f64> = depth
+            .pixels
+            .iter()
+            .flatten()
+            .map(|&(p, _)| depth.nearest(p))
+            .collect();
+        assert_eq!(dense, sparse);
+        assert!(!depth.sparse.is_empty() && depth.dense.is_empty());
     }
 
     #[test]

@@ -1,0 +1,72 @@
+//! Binding of the overhang test: reverse evidence against a pose (scene
+//! surface going on past the posed model's edge).
+
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2, PyReadonlyArray3};
+use pyo3::prelude::*;
+use spectral_core::pose_overhang::{
+    surface_overhang, ModelSurface as CoreModelSurface, OverhangTest,
+};
+
+use crate::convert::triples;
+use crate::errors::run_released;
+use crate::pose::{matrix4_list, SceneIndex};
+
+/// (overhanging (K,), explained (K,)) scene point counts of K poses.
+type Counts<'py> = (Bound<'py, PyArray1<u64>>, Bound<'py, PyArray1<u64>>);
+
+/// A model's surface indexed once in its own frame.
+#[pyclass(name = "ModelSurface", module = "spectele._core", frozen)]
+pub struct ModelSurface {
+    inner: CoreModelSurface,
+}
+
+#[pymethods]
+impl ModelSurface {
+    #[new]
+    fn new(
+        py: Python<'_>,
+        points: PyReadonlyArray2<'_, f64>,
+        normals: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Self> {
+        let points = triples(py, &points, "points")?;
+        let normals = triples(py, &normals, "normals")?;
+        let inner = run_released(py, || CoreModelSurface::new(&points, &normals))?;
+        Ok(Self { inner })
+    }
+
+    /// For each of `transforms` (K, 4, 4; T_scene_model): the scene points
+    /// that go on past the model's edge (at a distance in `band` from the
+    /// nearest model point, within `plane_tolerance` of its tangent plane,
+    /// normal cosine above `normal_cos`) and those the model explains (within
+    /// `explained_distance`, agreeing normal).
+    #[pyo3(signature = (scene, transforms, explained_distance, band, plane_tolerance, normal_cos))]
+    #[allow(clippy::too_many_arguments)]
+    fn overhang<'py>(
+        &self,
+        py: Python<'py>,
+        scene: &SceneIndex,
+        transforms: PyReadonlyArray3<'py, f64>,
+        explained_distance: f64,
+        band: (f64, f64),
+        plane_tolerance: f64,
+        normal_cos: f64,
+    ) -> PyResult<Counts<'py>> {
+        let poses = matrix4_list(py, &transforms, "transforms")?;
+        let test = OverhangTest {
+            explained_distance,
+            band,
+            plane_tolerance,
+            normal_cos,
+        };
+        let counts = run_released(py, || {
+            surface_overhang(&scene.inner, &self.inner, &poses, &test)
+        })?;
+        let over: Vec<u64> = counts.iter().map(|c| c.overhanging as u64).collect();
+        let explained: Vec<u64> = counts.iter().map(|c| c.explained as u64).collect();
+        Ok((over.into_pyarray(py), explained.into_pyarray(py)))
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+}

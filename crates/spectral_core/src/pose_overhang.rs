@@ -1,0 +1,284 @@
+//! Reverse evidence against a pose: scene surface that goes on past the
+//! posed model's edge.
+//!
+//! The visible-surface score ([`crate::pose_score`]) asks whether the scene
+//! explains the model. A small model laid on a face of a bigger object (a
+//! sugar box in a corner of a cracker box, a tuna can on a potted meat can)
+//! passes that test: every visible model point has the big face under it. The
+//! scene says otherwise just past the model's edge, where the same face goes
+//! on. A scene point *overhangs* the posed model when
+//!
+//! - its distance to the nearest model point lies in a band just outside the
+//!   model (far enough to be past the model's sampling gaps, near enough to
+//!   be the model's own neighbourhood),
+//! - it lies on that model point's tangent plane (within a tolerance), and
+//! - its normal agrees with the model point's.
+//!
+//! At the right pose the object's surface ends where the model's does, and a
+//! neighbour touching it rarely continues its faces in the same plane with
+//! the same normal. The evidence is the number of overhanging scene points
+//! relative to the scene points the posed model explains: both are scene
+//! points, so the ratio does not depend on the scan's density.
+
+use rayon::prelude::*;
+
+use crate::error::{Result, SpectralError};
+use crate::icp::{validate_cloud, SceneIndex};
+use crate::kdtree::KdTree;
+use crate::rigid::{add, apply, dot, norm, rigid_parts, sub, transpose, Transform};
+
+/// A model's surface indexed once in its own frame, for the overhang test of
+/// many poses.
+#[derive(Debug, Clone)]
+pub struct ModelSurface {
+    points: Vec<[f64; 3]>,
+    normals: Vec<[f64; 3]>,
+    tree: KdTree,
+    centre: [f64; 3],
+    radius: f64,
+}
+
+impl ModelSurface {
+    /// Indexes a model cloud (its own frame; normals outward, any length but zero).
+    ///
+    /// Errors: empty, lengths differ, NaN or infinite values, a zero normal.
+    pub fn new(points: &[[f64; 3]], normals: &[[f64; 3]]) -> Result<Self> {
+        let normals = validate_cloud(points, normals, "model_points", "model_normals")?;
+        let tree = KdTree::build(points)?;
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for p in points {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let centre = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+        let radius = points
+            .iter()
+            .map(|p| norm(sub(*p, centre)))
+            .fold(0.0, f64::max);
+        Ok(Self {
+            points: points.to_vec(),
+            normals,
+            tree,
+            centre,
+            radius,
+        })
+    }
+
+    /// Number of model points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Always false: a model holds at least one point.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+}
+
+/// What counts as overhanging and as explained (lengths in metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OverhangTest {
+    /// A scene point this close to a model point, with an agreeing normal, is
+    /// explained by the model.
+    pub explained_distance: f64,
+    /// The band of distances to the nearest model point (inner, outer) in
+    /// which an agreeing scene point on its tangent plane overhangs.
+    pub band: (f64, f64),
+    /// Largest distance of an overhanging point from the tangent plane.
+    pub plane_tolerance: f64,
+    /// Normals agree when their cosine is above this.
+    pub normal_cos: f64,
+}
+
+impl OverhangTest {
+    fn validate(&self) -> Result<()> {
+        let length = |what: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(SpectralError::OutOfRange {
+                    what,
+                    accepted: "a finite length > 0 (m)".into(),
+                    got: v.to_string(),
+                })
+            }
+        };
+        length("explained_distance", self.explained_distance)?;
+        length("plane_tolerance", self.plane_tolerance)?;
+        length("band inner", self.band.0)?;
+        if !(self.band.1.is_finite() && self.band.1 > self.band.0) {
+            return Err(SpectralError::OutOfRange {
+                what: "band outer",
+                accepted: format!("a finite length > the inner one ({} m)", self.band.0),
+                got: self.band.1.to_string(),
+            });
+        }
+        if !(-1.0..=1.0).contains(&self.normal_cos) {
+            return Err(SpectralError::OutOfRange {
+                what: "normal_cos",
+                accepted: "a cosine in [-1, 1]".into(),
+                got: self.normal_cos.to_string(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The overhang counts of one pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Overhang {
+    /// Scene points that go on past the model's edge.
+    pub overhanging: usize,
+    /// Scene points the posed model explains.
+    pub explained: usize,
+}
+
+impl Overhang {
+    /// Overhanging per explained scene point (0 when nothing is explained).
+    pub fn fraction(&self) -> f64 {
+        if self.explained == 0 {
+            0.0
+        } else {
+            self.overhanging as f64 / self.explained as f64
+        }
+    }
+}
+
+/// The [`Overhang`] of each of `transforms` (`T_scene_model`) of `model`
+/// against `scene`, in parallel over the poses.
+///
+/// Errors: a bad [`OverhangTest`], a transform that is not rigid.
+pub fn surface_overhang(
+    scene: &SceneIndex,
+    model: &ModelSurface,
+    transforms: &[Transform],
+    test: &OverhangTest,
+) -> Result<Vec<Overhang>> {
+    test.validate()?;
+    let parts = transforms
+        .iter()
+        .map(|t| rigid_parts(t, "transforms"))
+        .collect::<Result<Vec<_>>>()?;
+    let reach = model.radius + test.band.1;
+    Ok(parts
+        .par_iter()
+        .map(|(rotation, translation)| {
+            let centre = add(apply(rotation, model.centre), *translation);
+            let inverse = transpose(rotation);
+            let mut counts = Overhang::default();
+            for nb in scene.tree().within_radius(centre, reach) {
+                // Into the model frame: the rotation's transpose undoes it.
+                let q = apply(&inverse, sub(scene.points()[nb.index], *translation));
+                let n = apply(&inverse, scene.normals()[nb.index]);
+                let nearest = model.tree.nearest(q);
+                let distance = nearest.dist_sq.sqrt();
+                let (m, n_model) = (model.points[nearest.index], model.normals[nearest.index]);
+                if dot(n, n_model) <= test.normal_cos {
+                    continue;
+                }
+                if distance <= test.explained_distance {
+                    counts.explained += 1;
+                } else if distance >= test.band.0
+                    && distance <= test.band.1
+                    && dot(sub(q, m), n_model).abs() <= test.plane_tolerance
+                {
+                    counts.overhanging += 1;
+                }
+            }
+            counts
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_shapes::*;
+
+    const TEST: OverhangTest = OverhangTest {
+        explained_distance: 0.002,
+        band: (0.005, 0.015),
+        plane_tolerance: 0.0025,
+        normal_cos: 0.9,
+    };
+
+    /// A small box (8 x 6 x 4 cm) as the model.
+    fn small_box() -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        box_surface([-0.04, -0.03, -0.02], [0.04, 0.03, 0.02], 6000, 1)
+    }
+
+    fn overhang_of(scene: (Vec<[f64; 3]>, Vec<[f64; 3]>), pose: Transform) -> Overhang {
+        let (points, normals) = small_box();
+        let model = ModelSurface::new(&points, &normals).unwrap();
+        let index = SceneIndex::new(&scene.0, &scene.1).unwrap();
+        surface_overhang(&index, &model, &[pose], &TEST).unwrap()[0]
+    }
+
+    #[test]
+    fn the_object_itself_does_not_overhang() {
+        let pose = pose([0.3, 1.0, -0.2], 35.0, [0.1, 0.2, 0.5]);
+        let (points, normals) = small_box();
+        let scene = transform_cloud(&pose, &points, &normals, 0.0003, 2);
+        let counts = overhang_of(scene, pose);
+        assert!(counts.explained > 3000, "{counts:?}");
+        assert_eq!(counts.overhanging, 0, "{counts:?}");
+    }
+
+    #[test]
+    fn a_model_laid_in_the_corner_of_a_bigger_box_overhangs() {
+        // The big box's corner coincides with the small one's: three faces
+        // of the model lie on the big faces, which go on past its edges.
+        let big = box_surface([-0.04, -0.03, -0.02], [0.16, 0.12, 0.08], 40000, 3);
+        let counts = overhang_of(big, pose([0.0, 0.0, 1.0], 0.0, [0.0; 3]));
+        assert!(counts.explained > 1000, "{counts:?}");
+        assert!(counts.fraction() > 0.02, "{counts:?}");
+    }
+
+    #[test]
+    fn a_table_under_the_object_does_not_overhang() {
+        // The table's normal is square to the side walls and opposite to the bottom's.
+        let (mut points, mut normals) = small_box();
+        for i in 0..200 {
+            for j in 0..200 {
+                points.push([-0.2 + 0.002 * i as f64, -0.2 + 0.002 * j as f64, -0.02]);
+                normals.push([0.0, 0.0, 1.0]);
+            }
+        }
+        let counts = overhang_of((points, normals), pose([0.0, 0.0, 1.0], 0.0, [0.0; 3]));
+        assert_eq!(counts.overhanging, 0, "{counts:?}");
+    }
+
+    #[test]
+    fn bad_tests_and_poses_are_refused() {
+        let (points, normals) = small_box();
+        let model = ModelSurface::new(&points, &normals).unwrap();
+        let index = SceneIndex::new(&points, &normals).unwrap();
+        let identity = pose([0.0, 0.0, 1.0], 0.0, [0.0; 3]);
+        for bad in [
+            OverhangTest {
+                band: (0.01, 0.005),
+                ..TEST
+            },
+            OverhangTest {
+                plane_tolerance: 0.0,
+                ..TEST
+            },
+            OverhangTest {
+                normal_cos: 1.5,
+                ..TEST
+            },
+            OverhangTest {
+                explained_distance: f64::NAN,
+                ..TEST
+            },
+        ] {
+            assert!(surface_overhang(&index, &model, &[identity], &bad).is_err());
+        }
+        let mut sheared = identity;
+        sheared[0][1] = 0.5;
+        assert!(surface_overhang(&index, &model, &[sheared], &TEST).is_err());
+        assert!(ModelSurface::new(&[], &[]).is_err());
+    }
+}
