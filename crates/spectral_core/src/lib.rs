@@ -17,6 +17,7 @@
 //! - [`rigid`]: rigid transforms as 4x4 matrices and the 3-vector arithmetic of the pose code.
 //! - [`pose_score`]: the visible-surface fitness of a pose against the scene.
 //! - [`visibility`]: per-camera depth maps, and which points of a posed model the cameras could see.
+//! - [`unobserved`]: the space no camera saw through, sampled as obstacle points.
 //! - [`grasp`]: SpectGRASP parallel-jaw grasp planning ranked by LoCoMo.
 //!
 //! Pure Rust; the Python layer lives in the `spectele_py` crate.
@@ -42,6 +43,7 @@ pub mod so3_correlation;
 pub mod so3_peaks;
 #[cfg(test)]
 pub(crate) mod test_shapes;
+pub mod unobserved;
 pub mod visibility;
 pub mod voxel;
 pub mod wigner;

@@ -12,6 +12,9 @@
 //! A stereo camera (the cell's structured-light sensor) measures only what
 //! both of its views see, so it sees a point only when its partner view, one
 //! baseline along its x axis, does as well.
+//!
+//! The same maps say which space some camera saw through
+//! ([`DepthMaps::seen_through`]): the rest may hold surfaces no view saw.
 
 use std::collections::HashMap;
 
@@ -144,6 +147,22 @@ impl DepthMaps {
             }
         }
         visible
+    }
+
+    /// Whether some single view (either of a stereo pair) saw through
+    /// `point`: it is in that view's field of view and nearer, by more than
+    /// `tolerance` (m), than the scene surface recorded around its pixel. The
+    /// nearest range over the pixel and its eight neighbours is taken, so the
+    /// gaps between sparse scene points and the borders of silhouettes do not
+    /// read as free space. Pixels with no scene point are free (the ray met
+    /// nothing, or something the scan dropped, such as the table).
+    pub fn seen_through(&self, point: [f64; 3], tolerance: f64) -> bool {
+        self.cameras.iter().flatten().any(|frame| {
+            frame.in_view(point) && {
+                let (pixel, range) = frame.project(point, self.pixel);
+                frame.nearest_around(pixel) > range + tolerance
+            }
+        })
     }
 }
 
@@ -288,6 +307,17 @@ impl Frame {
     /// Nearest scene range seen through `pixel` (infinite outside the map).
     fn depth_at(&self, pixel: [i64; 2]) -> f64 {
         self.cell(pixel).map_or(f64::INFINITY, |c| self.depth[c])
+    }
+
+    /// Nearest scene range over `pixel` and its eight neighbours.
+    fn nearest_around(&self, pixel: [i64; 2]) -> f64 {
+        let mut nearest = f64::INFINITY;
+        for du in -1..=1 {
+            for dv in -1..=1 {
+                nearest = nearest.min(self.depth_at([pixel[0] + du, pixel[1] + dv]));
+            }
+        }
+        nearest
     }
 }
 

@@ -1,11 +1,12 @@
 //! The planner on analytic shapes: a box is grasped across opposite faces,
 //! every grasp it returns is collision-free by the brute-force check, and the
-//! same input gives the same grasps.
+//! same input gives the same grasps; obstacle points block the hand like
+//! other objects but are never contacts.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spectral_core::grasp::grasp_collision::{check_grasp, CollisionModel, TablePlane};
-use spectral_core::grasp::{plan_grasps, GraspOptions, ParallelJawGripper};
+use spectral_core::grasp::{plan_grasps, plan_grasps_among, GraspOptions, ParallelJawGripper};
 
 /// Points spread uniformly over the surface of an axis-aligned box centred at
 /// `centre`, with outward normals.
@@ -196,4 +197,69 @@ fn a_long_bar_on_the_table_is_grasped_from_above_near_its_middle() {
         mean_arm(&plan),
         mean_arm(&plain)
     );
+}
+
+#[test]
+fn obstacle_points_block_the_hand_and_are_never_contacts() {
+    let (points, normals) = box_surface([0.02, 0.0275, 0.05], [0.0, 0.0, 0.05], 5000, 1);
+    let table = TablePlane::new([0.0, 0.0, 1.0], 0.0).unwrap();
+    let options = GraspOptions {
+        table: Some(table),
+        ..Default::default()
+    };
+    let gripper = ParallelJawGripper::pg70();
+    let free = plan_grasps(&points, &normals, Some(&points), &gripper, &options).unwrap();
+    // A slab of obstacle points 2 mm off the +y face, over its whole height:
+    // any finger on that face, and anything approaching through it, collides.
+    let mut wall = Vec::new();
+    for i in 0..=20 {
+        for k in 0..=25 {
+            wall.push([-0.025 + 0.0025 * i as f64, 0.0295, 0.004 * k as f64]);
+        }
+    }
+    let among = |obstacles: &[[f64; 3]]| {
+        plan_grasps_among(
+            &points,
+            &normals,
+            Some(&points),
+            obstacles,
+            &gripper,
+            &options,
+        )
+        .unwrap()
+    };
+    let blocked = among(&wall);
+    assert!(!blocked.grasps.is_empty(), "{:?}", blocked.stats);
+    assert!(blocked.grasps.len() < free.grasps.len());
+    let model = CollisionModel {
+        gripper,
+        contact_tolerance: options.contact_tolerance,
+        pregrasp_margin: options.pregrasp_margin,
+        approach_distance: options.approach_distance,
+        table: Some(table),
+    };
+    let blocking = free
+        .grasps
+        .iter()
+        .filter(|g| check_grasp(&model, &wall, None, &g.axes, g.tcp, g.width).any())
+        .count();
+    assert!(blocking > 0);
+    for g in &blocked.grasps {
+        assert!(!check_grasp(&model, &wall, None, &g.axes, g.tcp, g.width).any());
+        // Contacts lie on the box, not on the wall 2 mm beyond its face.
+        for c in &g.contacts {
+            assert!(c[1] < 0.028, "{c:?}");
+        }
+    }
+    // No obstacle: the same grasps as without the argument.
+    assert_eq!(among(&[]).grasps, free.grasps);
+    assert!(plan_grasps_among(
+        &points,
+        &normals,
+        None,
+        &[[f64::NAN; 3]],
+        &gripper,
+        &options
+    )
+    .is_err());
 }

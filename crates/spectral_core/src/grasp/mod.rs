@@ -26,4 +26,4 @@ pub mod vec3;
 pub use grasp_collision::{check_grasp, CollisionModel, CollisionReport, TablePlane};
 pub use grasp_set::Grasp;
 pub use gripper::ParallelJawGripper;
-pub use planner::{plan_grasps, GraspOptions, GraspPlan, PlanStats};
+pub use planner::{plan_grasps, plan_grasps_among, GraspOptions, GraspPlan, PlanStats};

@@ -91,6 +91,28 @@ pub fn plan_grasps(
     gripper: &ParallelJawGripper,
     options: &GraspOptions,
 ) -> Result<GraspPlan> {
+    plan_grasps_among(
+        object_points,
+        object_normals,
+        scene_points,
+        &[],
+        gripper,
+        options,
+    )
+}
+
+/// As [`plan_grasps`], with `obstacles`: points (world frame) that palm and
+/// fingers must avoid as they avoid other objects, but that are never
+/// contacts, whatever their distance to the object region (e.g. the space
+/// the cameras did not observe, from [`crate::unobserved`]).
+pub fn plan_grasps_among(
+    object_points: &[Vec3],
+    object_normals: &[Vec3],
+    scene_points: Option<&[Vec3]>,
+    obstacles: &[Vec3],
+    gripper: &ParallelJawGripper,
+    options: &GraspOptions,
+) -> Result<GraspPlan> {
     if object_points.is_empty() {
         return Err(SpectralError::Empty {
             what: "object region",
@@ -150,14 +172,21 @@ pub fn plan_grasps(
     // The scene near the object: nothing farther can touch the gripper. The
     // object region is part of the scene even where the scan missed it (a
     // region from a model at an estimated pose has the far sides a scan does
-    // not see): the pads settle on it and the hand must clear it.
+    // not see): the pads settle on it and the hand must clear it. Obstacles
+    // come last.
+    check_finite(obstacles, "obstacle points")?;
     let scene: Vec<Vec3> = match scene_points {
         Some(s) => {
             check_finite(s, "scene points")?;
-            s.iter().chain(object_points).copied().collect()
+            s.iter()
+                .chain(object_points)
+                .chain(obstacles)
+                .copied()
+                .collect()
         }
-        None => object_points.to_vec(),
+        None => object_points.iter().chain(obstacles).copied().collect(),
     };
+    let first_obstacle = scene.len() - obstacles.len();
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
     for p in object_points {
         for i in 0..3 {
@@ -177,17 +206,17 @@ pub fn plan_grasps(
     let scene: Vec<Vec3> = near.iter().map(|&i| scene[i]).collect();
     stats.scene_points = scene.len();
     let object_tree = KdTree::build(object_points)?;
-    // Which object point each scene point is (none: another object's).
-    let scene_object: Vec<Option<usize>> = match scene_points {
-        Some(_) => {
-            let limit = options.object_tolerance;
-            scene
-                .par_iter()
-                .map(|&p| object_tree.nearest_within(p, limit).map(|nb| nb.index))
-                .collect()
-        }
-        None => near.iter().map(|&i| Some(i)).collect(),
-    };
+    // Which object point each scene point is (none: another object's, or an obstacle).
+    let limit = options.object_tolerance;
+    let scene_object: Vec<Option<usize>> = near
+        .par_iter()
+        .zip(&scene)
+        .map(|(&i, &p)| match scene_points {
+            _ if i >= first_obstacle => None,
+            Some(_) => object_tree.nearest_within(p, limit).map(|nb| nb.index),
+            None => Some(i),
+        })
+        .collect();
     let foreign: Vec<bool> = scene_object.iter().map(|o| o.is_none()).collect();
     let check_foreign = options.reject_foreign_between_pads && foreign.iter().any(|&f| f);
 

@@ -1,0 +1,324 @@
+//! Space the cameras never saw through, sampled as points: obstacles for a
+//! grasp planner that must not send the fingers where a scan could not look.
+//!
+//! A scan only says where surfaces are along the rays that hit them; the
+//! space behind and under the seen surfaces may hold more of the same
+//! objects. Points of a regular grid over a region are kept when no camera
+//! view saw through them ([`DepthMaps::seen_through`]). The object to be
+//! grasped is known better than that (its model at the estimated pose), so
+//! grid points inside it or within a margin of its surface are dropped: its
+//! own unseen back is not an obstacle to grasping it.
+
+use rayon::prelude::*;
+
+use crate::error::{Result, SpectralError};
+use crate::icp::validate_points;
+use crate::kdtree::{check_finite, KdTree};
+use crate::rigid::{dot, sub};
+use crate::visibility::DepthMaps;
+
+/// The object to be grasped: its surface (with outward normals, any length
+/// but zero) and the margin (m) around it that is not an obstacle.
+#[derive(Debug, Clone, Copy)]
+pub struct Target<'a> {
+    pub points: &'a [[f64; 3]],
+    pub normals: &'a [[f64; 3]],
+    pub margin: f64,
+}
+
+/// Where and how finely to sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Sampling {
+    /// Lower and upper corners of the region (world frame, m).
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    /// Grid spacing (m).
+    pub spacing: f64,
+    /// A point counts as seen through when the surface behind it is farther
+    /// than this (m): scan noise must not open holes in front of surfaces.
+    pub tolerance: f64,
+}
+
+/// Most grid points one call may test.
+const MAX_GRID_POINTS: u64 = 200_000_000;
+
+/// The grid points of `sampling` that no view of `maps` saw through, less
+/// those of `target` (inside it or within its margin), in grid order.
+///
+/// Errors: a region that is not finite or has `hi < lo`, a spacing that is
+/// not finite and positive, a grid of more than 2e8 points, a tolerance or
+/// margin that is not finite and non-negative, an empty or non-finite
+/// target, or target normals that do not match its points.
+pub fn unobserved_points(
+    maps: &DepthMaps,
+    sampling: &Sampling,
+    target: Option<&Target<'_>>,
+) -> Result<Vec<[f64; 3]>> {
+    let counts = grid_counts(sampling)?;
+    let inside = target.map(TargetTest::new).transpose()?;
+    let [nx, ny, nz] = counts;
+    let at = |i: usize, j: usize, k: usize| {
+        let index = [i, j, k];
+        std::array::from_fn(|a| sampling.lo[a] + index[a] as f64 * sampling.spacing)
+    };
+    let per_slice: Vec<Vec<[f64; 3]>> = (0..nz)
+        .into_par_iter()
+        .map(|k| {
+            let mut kept = Vec::new();
+            for j in 0..ny {
+                for i in 0..nx {
+                    let p = at(i, j, k);
+                    let excluded = inside.as_ref().is_some_and(|t| t.covers(p));
+                    if !excluded && !maps.seen_through(p, sampling.tolerance) {
+                        kept.push(p);
+                    }
+                }
+            }
+            kept
+        })
+        .collect();
+    Ok(per_slice.concat())
+}
+
+/// Grid points along x, y, z, after checking the sampling.
+fn grid_counts(s: &Sampling) -> Result<[usize; 3]> {
+    let finite = s.lo.iter().chain(&s.hi).all(|v| v.is_finite());
+    if !finite || (0..3).any(|a| s.hi[a] < s.lo[a]) {
+        return Err(SpectralError::OutOfRange {
+            what: "unobserved-space region",
+            accepted: "finite corners with lo <= hi on every axis".into(),
+            got: format!("lo {:?}, hi {:?}", s.lo, s.hi),
+        });
+    }
+    if !(s.spacing.is_finite() && s.spacing > 0.0) {
+        return Err(SpectralError::OutOfRange {
+            what: "unobserved-space spacing",
+            accepted: "a finite length > 0 (m)".into(),
+            got: s.spacing.to_string(),
+        });
+    }
+    if !(s.tolerance.is_finite() && s.tolerance >= 0.0) {
+        return Err(SpectralError::OutOfRange {
+            what: "unobserved-space tolerance",
+            accepted: "a finite length >= 0 (m)".into(),
+            got: s.tolerance.to_string(),
+        });
+    }
+    let along = |a: usize| ((s.hi[a] - s.lo[a]) / s.spacing).floor() + 1.0;
+    let total = along(0) * along(1) * along(2);
+    if total > MAX_GRID_POINTS as f64 {
+        return Err(SpectralError::OutOfRange {
+            what: "unobserved-space grid",
+            accepted: format!(
+                "at most {MAX_GRID_POINTS} points (a coarser spacing or a smaller region)"
+            ),
+            got: format!("{total:.0} points"),
+        });
+    }
+    Ok(std::array::from_fn(|a| along(a) as usize))
+}
+
+/// Whether a point is inside the target or within its margin.
+struct TargetTest<'a> {
+    target: &'a Target<'a>,
+    tree: KdTree,
+    /// The target's bounding box grown by the margin: nothing outside is inside.
+    lo: [f64; 3],
+    hi: [f64; 3],
+}
+
+impl<'a> TargetTest<'a> {
+    fn new(target: &'a Target<'a>) -> Result<Self> {
+        validate_points(target.points, "target points")?;
+        check_finite(target.normals, "target normals")?;
+        if target.normals.len() != target.points.len() {
+            return Err(SpectralError::ShapeMismatch {
+                what: "target normals",
+                expected: format!("{} normals (one per point)", target.points.len()),
+                got: format!("{} normals", target.normals.len()),
+            });
+        }
+        if target.normals.iter().any(|n| dot(*n, *n) == 0.0) {
+            return Err(SpectralError::OutOfRange {
+                what: "target normals",
+                accepted: "non-zero vectors (outward surface normals)".into(),
+                got: "a zero normal".into(),
+            });
+        }
+        if !(target.margin.is_finite() && target.margin >= 0.0) {
+            return Err(SpectralError::OutOfRange {
+                what: "target margin",
+                accepted: "a finite length >= 0 (m)".into(),
+                got: target.margin.to_string(),
+            });
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for p in target.points {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a] - target.margin);
+                hi[a] = hi[a].max(p[a] + target.margin);
+            }
+        }
+        Ok(Self {
+            target,
+            tree: KdTree::build(target.points)?,
+            lo,
+            hi,
+        })
+    }
+
+    /// Near the surface, or behind it as seen from its nearest point (the
+    /// nearest surface point of an outside point faces it).
+    fn covers(&self, p: [f64; 3]) -> bool {
+        if (0..3).any(|a| p[a] < self.lo[a] || p[a] > self.hi[a]) {
+            return false;
+        }
+        let nearest = self.tree.nearest(p);
+        let margin = self.target.margin;
+        nearest.dist_sq <= margin * margin
+            || dot(
+                sub(p, self.target.points[nearest.index]),
+                self.target.normals[nearest.index],
+            ) < 0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::visibility::Camera;
+
+    /// The top and the four sides of a box of half size `h` at `c`, sampled
+    /// every `step` (the scan of a box on a table, bottom unseen).
+    fn box_surface(c: [f64; 3], h: [f64; 3], step: f64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        let (mut points, mut normals) = (Vec::new(), Vec::new());
+        let n = |l: f64| (2.0 * l / step).round() as usize;
+        for axis in 0..3 {
+            for sign in [-1.0, 1.0] {
+                if axis == 2 && sign < 0.0 {
+                    continue;
+                }
+                let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+                for i in 0..=n(h[u]) {
+                    for j in 0..=n(h[v]) {
+                        let mut p = c;
+                        p[axis] += sign * h[axis];
+                        p[u] += -h[u] + i as f64 * step;
+                        p[v] += -h[v] + j as f64 * step;
+                        let mut normal = [0.0; 3];
+                        normal[axis] = sign;
+                        points.push(p);
+                        normals.push(normal);
+                    }
+                }
+            }
+        }
+        (points, normals)
+    }
+
+    /// A camera above and to the side (+x) of the origin looking down at it.
+    fn camera_above() -> Camera {
+        // Optical z towards the origin from (0.3, 0, 0.5); x along world y.
+        let origin = [0.3, 0.0, 0.5];
+        let length = (0.3f64 * 0.3 + 0.5 * 0.5).sqrt();
+        let z = [-0.3 / length, 0.0, -0.5 / length];
+        let x = [0.0, 1.0, 0.0];
+        let y = [
+            z[1] * x[2] - z[2] * x[1],
+            z[2] * x[0] - z[0] * x[2],
+            z[0] * x[1] - z[1] * x[0],
+        ];
+        Camera::Pose {
+            rotation: std::array::from_fn(|r| [x[r], y[r], z[r]]),
+            origin,
+            tan_half_fov: [1.0, 1.0],
+        }
+    }
+
+    #[test]
+    fn space_behind_a_box_is_unobserved_and_space_before_it_is_not() {
+        let (scene, _) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.05], 0.002);
+        let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
+        // The camera is on the +x side: the far side (-x) and the box's inside are hidden.
+        assert!(!maps.seen_through([-0.045, 0.0, 0.02], 0.003));
+        assert!(!maps.seen_through([0.0, 0.0, 0.05], 0.003));
+        assert!(maps.seen_through([0.05, 0.0, 0.05], 0.003));
+        assert!(maps.seen_through([0.0, 0.0, 0.13], 0.003));
+        // Just in front of the seen surface is within the tolerance: not free.
+        assert!(!maps.seen_through([0.032, 0.0, 0.05], 0.003));
+    }
+
+    #[test]
+    fn the_target_is_not_its_own_obstacle() {
+        let (scene, normals) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.05], 0.002);
+        let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
+        let sampling = Sampling {
+            lo: [-0.08, -0.08, 0.005],
+            hi: [0.08, 0.08, 0.12],
+            spacing: 0.005,
+            tolerance: 0.003,
+        };
+        let all = unobserved_points(&maps, &sampling, None).unwrap();
+        assert!(all.iter().any(|p| p[0].abs() < 0.02 && p[1].abs() < 0.02));
+        let target = Target {
+            points: &scene,
+            normals: &normals,
+            margin: 0.006,
+        };
+        let others = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
+        assert!(others.len() < all.len());
+        // What is left lies outside the box and its margin: in its shadow.
+        for p in &others {
+            let out = (0..3).any(|a| (p[a] - [0.0, 0.0, 0.05][a]).abs() > [0.03, 0.03, 0.05][a]);
+            assert!(out, "{p:?} is inside the target");
+            assert!(p[0] < 0.0, "{p:?} is on the camera's side");
+        }
+        assert!(!others.is_empty());
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        let (scene, normals) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.05], 0.004);
+        let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
+        let good = Sampling {
+            lo: [-0.05; 3],
+            hi: [0.05; 3],
+            spacing: 0.01,
+            tolerance: 0.003,
+        };
+        let bad = [
+            Sampling {
+                hi: [-0.1; 3],
+                ..good
+            },
+            Sampling {
+                spacing: 0.0,
+                ..good
+            },
+            Sampling {
+                tolerance: f64::NAN,
+                ..good
+            },
+            Sampling {
+                spacing: 1e-5,
+                ..good
+            },
+        ];
+        for s in &bad {
+            let e = unobserved_points(&maps, s, None).unwrap_err();
+            assert!(e.to_string().contains("unobserved-space"), "{e}");
+        }
+        let short = Target {
+            points: &scene,
+            normals: &normals[1..],
+            margin: 0.0,
+        };
+        assert!(unobserved_points(&maps, &good, Some(&short)).is_err());
+        let negative = Target {
+            points: &scene,
+            normals: &normals,
+            margin: -1.0,
+        };
+        assert!(unobserved_points(&maps, &good, Some(&negative)).is_err());
+    }
+}
