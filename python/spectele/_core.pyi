@@ -226,8 +226,24 @@ def plan_grasps(
     approach_weight: float = 1.0,
     centring_weight: float = 1.0,
     max_grasps: int = 0,
+    obstacle_points: _F64 | None = None,
 ) -> tuple[_F64, _F64, _F64, _F64, _F64, str | None, dict[str, int]]:
     """(poses, widths, scores, contacts, normals, reason, stats) of the planned grasps."""
+
+def unobserved_points(
+    maps: DepthMaps,
+    lo: tuple[float, float, float],
+    hi: tuple[float, float, float],
+    spacing: float,
+    tolerance: float,
+    target_points: _F64 | None = None,
+    target_normals: _F64 | None = None,
+    target_margin: float = 0.0,
+    unshadowed: DepthMaps | None = None,
+    shadow_reach: float = 0.0,
+) -> _F64:
+    """Grid points (M, 3) of the box no view of ``maps`` saw through, less the target's
+    and, within ``shadow_reach`` of it, those ``unshadowed`` saw through."""
 
 def check_grasp(
     scene_points: _F64,

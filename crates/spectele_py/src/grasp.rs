@@ -5,8 +5,8 @@ use numpy::{IntoPyArray, PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use spectral_core::grasp::{
-    check_grasp as core_check_grasp, plan_grasps as core_plan_grasps, CollisionModel, GraspOptions,
-    ParallelJawGripper, TablePlane,
+    check_grasp as core_check_grasp, plan_grasps_among as core_plan_grasps, CollisionModel,
+    GraspOptions, ParallelJawGripper, TablePlane,
 };
 use spectral_core::SpectralError;
 
@@ -50,7 +50,8 @@ fn table_of(py: Python<'_>, table: Option<TableTuple>) -> PyResult<Option<TableP
         .transpose()
 }
 
-/// Plans the grasps of an object region in a scene (see `spectele.plan_grasps`).
+/// Plans the grasps of an object region in a scene (see `spectele.plan_grasps`);
+/// `obstacle_points` block the hand but are never contacts.
 #[pyfunction]
 #[pyo3(signature = (
     object_points, object_normals, scene_points, gripper, table=None, *, bandwidth=16,
@@ -58,7 +59,8 @@ fn table_of(py: Python<'_>, table: Option<TableTuple>) -> PyResult<Option<TableP
     max_slides=10, max_side_slides=3, pad_margin=0.002, palm_clearance=0.005, contact_tolerance=0.001, pregrasp_margin=0.01,
     approach_distance=0.1, table_clearance=0.005, reject_foreign_between_pads=true, object_tolerance=0.002,
     locomo_radius=0.008, locomo_sigma=0.3, merge_distance=0.002, merge_angle=0.08726646259971647,
-    collision_cell=0.004, com_sigma=0.05, approach_weight=1.0, centring_weight=1.0, max_grasps=0
+    collision_cell=0.004, com_sigma=0.05, approach_weight=1.0, centring_weight=1.0, max_grasps=0,
+    obstacle_points=None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn plan_grasps<'py>(
@@ -92,6 +94,7 @@ pub fn plan_grasps<'py>(
     approach_weight: f64,
     centring_weight: f64,
     max_grasps: usize,
+    obstacle_points: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<PlanTuple<'py>> {
     let points = triples(py, &object_points, "object points")?;
     let normals = triples(py, &object_normals, "object normals")?;
@@ -99,6 +102,11 @@ pub fn plan_grasps<'py>(
         .as_ref()
         .map(|s| triples(py, s, "scene points"))
         .transpose()?;
+    let obstacles = obstacle_points
+        .as_ref()
+        .map(|o| triples(py, o, "obstacle points"))
+        .transpose()?
+        .unwrap_or_default();
     let gripper = gripper_of(py, gripper)?;
     let options = GraspOptions {
         bandwidth,
@@ -128,7 +136,14 @@ pub fn plan_grasps<'py>(
         max_grasps,
     };
     let plan = run_released(py, || {
-        core_plan_grasps(&points, &normals, scene.as_deref(), &gripper, &options)
+        core_plan_grasps(
+            &points,
+            &normals,
+            scene.as_deref(),
+            &obstacles,
+            &gripper,
+            &options,
+        )
     })?;
     let n = plan.grasps.len();
     let mut poses = Vec::with_capacity(16 * n);

@@ -13,6 +13,7 @@ mod pose;
 mod pose_regions;
 mod spectral;
 mod translation;
+mod unobserved;
 mod visibility;
 
 #[pymodule]
@@ -35,6 +36,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cloud::voxel_downsample, m)?)?;
     m.add_class::<pose::SceneIndex>()?;
     m.add_class::<visibility::DepthMaps>()?;
+    m.add_function(wrap_pyfunction!(unobserved::unobserved_points, m)?)?;
     m.add_function(wrap_pyfunction!(pose_regions::regional_candidates, m)?)?;
     m.add_class::<haptic::GraspIndex>()?;
     m.add_class::<haptic::HapticController>()?;

@@ -3,11 +3,18 @@
 //!
 //! A scan only says where surfaces are along the rays that hit them; the
 //! space behind and under the seen surfaces may hold more of the same
-//! objects. Points of a regular grid over a region are kept when no camera
-//! view saw through them ([`DepthMaps::seen_through`]). The object to be
+//! objects. Points of a regular grid over a region are kept when they are in
+//! some camera view's field of view and no view saw through them
+//! ([`DepthMaps::hidden`]; space outside every view is outside the scan, not
+//! hidden in it). The object to be
 //! grasped is known better than that (its model at the estimated pose), so
 //! grid points inside it or within a margin of its surface are dropped: its
-//! own unseen back is not an obstacle to grasping it.
+//! own unseen back is not an obstacle to grasping it. Nor, near it, is the
+//! shadow it casts itself (where the fingers wrap it: under a bowl's rim,
+//! beside a box's far side): optionally, points within a reach of its surface
+//! count as seen through when they are not hidden in the views of the scene
+//! without the target. That trusts the target's model up to its far side and
+//! assumes no neighbour hides only behind the target within that reach.
 
 use rayon::prelude::*;
 
@@ -24,6 +31,9 @@ pub struct Target<'a> {
     pub points: &'a [[f64; 3]],
     pub normals: &'a [[f64; 3]],
     pub margin: f64,
+    /// Depth maps of the scene without the target, and the distance (m)
+    /// from its surface within which they decide (its own shadow is free).
+    pub unshadowed: Option<(&'a DepthMaps, f64)>,
 }
 
 /// Where and how finely to sample.
@@ -42,7 +52,7 @@ pub struct Sampling {
 /// Most grid points one call may test.
 const MAX_GRID_POINTS: u64 = 200_000_000;
 
-/// The grid points of `sampling` that no view of `maps` saw through, less
+/// The grid points of `sampling` hidden in the views of `maps`, less
 /// those of `target` (inside it or within its margin), in grid order.
 ///
 /// Errors: a region that is not finite or has `hi < lo`, a spacing that is
@@ -68,8 +78,12 @@ pub fn unobserved_points(
             for j in 0..ny {
                 for i in 0..nx {
                     let p = at(i, j, k);
-                    let excluded = inside.as_ref().is_some_and(|t| t.covers(p));
-                    if !excluded && !maps.seen_through(p, sampling.tolerance) {
+                    let tolerance = sampling.tolerance;
+                    let excluded = match &inside {
+                        Some(t) => t.excluded(p, tolerance),
+                        None => false,
+                    };
+                    if !excluded && maps.hidden(p, tolerance) {
                         kept.push(p);
                     }
                 }
@@ -145,18 +159,25 @@ impl<'a> TargetTest<'a> {
                 got: "a zero normal".into(),
             });
         }
-        if !(target.margin.is_finite() && target.margin >= 0.0) {
-            return Err(SpectralError::OutOfRange {
-                what: "target margin",
-                accepted: "a finite length >= 0 (m)".into(),
-                got: target.margin.to_string(),
-            });
+        let reach = target.unshadowed.map_or(0.0, |(_, reach)| reach);
+        for (what, value) in [
+            ("target margin", target.margin),
+            ("target shadow reach", reach),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(SpectralError::OutOfRange {
+                    what,
+                    accepted: "a finite length >= 0 (m)".into(),
+                    got: value.to_string(),
+                });
+            }
         }
+        let grow = target.margin.max(reach);
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
         for p in target.points {
             for a in 0..3 {
-                lo[a] = lo[a].min(p[a] - target.margin);
-                hi[a] = hi[a].max(p[a] + target.margin);
+                lo[a] = lo[a].min(p[a] - grow);
+                hi[a] = hi[a].max(p[a] + grow);
             }
         }
         Ok(Self {
@@ -167,19 +188,25 @@ impl<'a> TargetTest<'a> {
         })
     }
 
-    /// Near the surface, or behind it as seen from its nearest point (the
-    /// nearest surface point of an outside point faces it).
-    fn covers(&self, p: [f64; 3]) -> bool {
+    /// Part of the target (near its surface, or behind it as seen from its
+    /// nearest point: the nearest surface point of an outside point faces
+    /// it), or in its own shadow within reach and seen past it.
+    fn excluded(&self, p: [f64; 3], tolerance: f64) -> bool {
         if (0..3).any(|a| p[a] < self.lo[a] || p[a] > self.hi[a]) {
             return false;
         }
         let nearest = self.tree.nearest(p);
         let margin = self.target.margin;
-        nearest.dist_sq <= margin * margin
-            || dot(
-                sub(p, self.target.points[nearest.index]),
-                self.target.normals[nearest.index],
-            ) < 0.0
+        let inside = dot(
+            sub(p, self.target.points[nearest.index]),
+            self.target.normals[nearest.index],
+        ) < 0.0;
+        if nearest.dist_sq <= margin * margin || inside {
+            return true;
+        }
+        self.target.unshadowed.is_some_and(|(maps, reach)| {
+            nearest.dist_sq <= reach * reach && !maps.hidden(p, tolerance)
+        })
     }
 }
 
@@ -240,12 +267,14 @@ mod tests {
         let (scene, _) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.05], 0.002);
         let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
         // The camera is on the +x side: the far side (-x) and the box's inside are hidden.
-        assert!(!maps.seen_through([-0.045, 0.0, 0.02], 0.003));
-        assert!(!maps.seen_through([0.0, 0.0, 0.05], 0.003));
-        assert!(maps.seen_through([0.05, 0.0, 0.05], 0.003));
-        assert!(maps.seen_through([0.0, 0.0, 0.13], 0.003));
-        // Just in front of the seen surface is within the tolerance: not free.
-        assert!(!maps.seen_through([0.032, 0.0, 0.05], 0.003));
+        assert!(maps.hidden([-0.045, 0.0, 0.02], 0.003));
+        assert!(maps.hidden([0.0, 0.0, 0.05], 0.003));
+        assert!(!maps.hidden([0.05, 0.0, 0.05], 0.003));
+        assert!(!maps.hidden([0.0, 0.0, 0.13], 0.003));
+        // Just in front of the seen surface is within the tolerance: hidden.
+        assert!(maps.hidden([0.032, 0.0, 0.05], 0.003));
+        // Behind the camera: outside its view, so outside the scan.
+        assert!(!maps.hidden([0.6, 0.0, 0.9], 0.003));
     }
 
     #[test]
@@ -264,6 +293,7 @@ mod tests {
             points: &scene,
             normals: &normals,
             margin: 0.006,
+            unshadowed: None,
         };
         let others = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
         assert!(others.len() < all.len());
@@ -274,6 +304,40 @@ mod tests {
             assert!(p[0] < 0.0, "{p:?} is on the camera's side");
         }
         assert!(!others.is_empty());
+    }
+
+    #[test]
+    fn the_targets_own_shadow_is_free_within_reach() {
+        let (target, normals) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.05], 0.002);
+        // A neighbour well behind the target (away from the camera).
+        let (neighbour, _) = box_surface([-0.15, 0.0, 0.03], [0.02, 0.02, 0.03], 0.002);
+        let scene: Vec<[f64; 3]> = target.iter().chain(&neighbour).copied().collect();
+        let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
+        let without = DepthMaps::new(&neighbour, &[camera_above()], 0.004).unwrap();
+        let sampling = Sampling {
+            lo: [-0.2, -0.06, 0.005],
+            hi: [0.06, 0.06, 0.1],
+            spacing: 0.005,
+            tolerance: 0.003,
+        };
+        let reach = 0.02;
+        let target = Target {
+            points: &target,
+            normals: &normals,
+            margin: 0.004,
+            unshadowed: Some((&without, reach)),
+        };
+        let occluded = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
+        let gap = |p: &[f64; 3]| -0.03 - p[0];
+        // Nothing of the target's shadow within reach of its -x face is left.
+        assert!(!occluded
+            .iter()
+            .any(|p| gap(p) > 0.006 && gap(p) < reach - 0.003 && p[1].abs() < 0.02));
+        // Beyond the reach it is, and so is the neighbour's own shadow.
+        assert!(occluded
+            .iter()
+            .any(|p| gap(p) > reach + 0.005 && p[0] > -0.1 && p[2] < 0.03));
+        assert!(occluded.iter().any(|p| p[0] < -0.17 && p[2] < 0.03));
     }
 
     #[test]
@@ -312,12 +376,14 @@ mod tests {
             points: &scene,
             normals: &normals[1..],
             margin: 0.0,
+            unshadowed: None,
         };
         assert!(unobserved_points(&maps, &good, Some(&short)).is_err());
         let negative = Target {
             points: &scene,
             normals: &normals,
             margin: -1.0,
+            unshadowed: None,
         };
         assert!(unobserved_points(&maps, &good, Some(&negative)).is_err());
     }

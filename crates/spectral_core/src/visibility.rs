@@ -13,8 +13,8 @@
 //! both of its views see, so it sees a point only when its partner view, one
 //! baseline along its x axis, does as well.
 //!
-//! The same maps say which space some camera saw through
-//! ([`DepthMaps::seen_through`]): the rest may hold surfaces no view saw.
+//! The same maps say which space in the cameras' views no ray passed
+//! through ([`DepthMaps::hidden`]): it may hold surfaces no view saw.
 
 use std::collections::HashMap;
 
@@ -149,20 +149,28 @@ impl DepthMaps {
         visible
     }
 
-    /// Whether some single view (either of a stereo pair) saw through
-    /// `point`: it is in that view's field of view and nearer, by more than
-    /// `tolerance` (m), than the scene surface recorded around its pixel. The
-    /// nearest range over the pixel and its eight neighbours is taken, so the
-    /// gaps between sparse scene points and the borders of silhouettes do not
-    /// read as free space. Pixels with no scene point are free (the ray met
-    /// nothing, or something the scan dropped, such as the table).
-    pub fn seen_through(&self, point: [f64; 3], tolerance: f64) -> bool {
-        self.cameras.iter().flatten().any(|frame| {
-            frame.in_view(point) && {
-                let (pixel, range) = frame.project(point, self.pixel);
-                frame.nearest_around(pixel) > range + tolerance
+    /// Whether `point` is hidden from the cameras: in some single view's
+    /// field of view (either view of a stereo pair), and in none of those
+    /// views nearer, by more than `tolerance` (m), than the scene surface
+    /// recorded around its pixel. The nearest range over the pixel and its
+    /// eight neighbours is taken, so the gaps between sparse scene points and
+    /// the borders of silhouettes do not read as seen-through space. Pixels
+    /// with no scene point see through (the ray met nothing, or something the
+    /// scan dropped, such as the table). A point outside every field of view
+    /// is not hidden: it is outside the scan, not behind anything in it.
+    pub fn hidden(&self, point: [f64; 3], tolerance: f64) -> bool {
+        let mut in_some_view = false;
+        for frame in self.cameras.iter().flatten() {
+            if !frame.in_view(point) {
+                continue;
             }
-        })
+            in_some_view = true;
+            let (pixel, range) = frame.project(point, self.pixel);
+            if frame.nearest_around(pixel) > range + tolerance {
+                return false;
+            }
+        }
+        in_some_view
     }
 }
 

@@ -5,12 +5,16 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import _core
-from ..errors import EmptyInputError, NormalError, OutOfRangeError
+from .._validate import real_array
+from ..errors import EmptyInputError, NormalError, OutOfRangeError, ShapeError
 from ..point_cloud import PointCloud
 from .grasp_set import GraspSet
 from .gripper import ParallelJawGripper
+
+FloatArray = NDArray[np.float64]
 
 
 def plan_grasps(
@@ -27,6 +31,7 @@ def plan_grasps(
     max_grasps: int = 0,
     reachable_in: Any = None,
     reachable_limit: int = 20,
+    occluded: Any = None,
     **options: Any,
 ) -> GraspSet:
     """All collision-free force-closure grasps of ``obj`` in ``scene``, best first.
@@ -52,6 +57,12 @@ def plan_grasps(
             whose pre-grasp and grasp poses the arm reaches (see
             :func:`~spectele.grasp.keep_reachable`), checked best first until
             ``reachable_limit`` are found.
+        occluded: points (M, 3), world frame, of space that may be occupied
+            though the scan shows nothing there, e.g. what no camera saw
+            through (:func:`~spectele.grasp.unobserved_space`). Palm, fingers,
+            their closing sweeps, the approach corridor and the space between
+            the pads keep clear of them as of other objects; they are never
+            contacts. None: only scanned points are obstacles.
         options: further planner settings (``slide_step``, ``max_slides``,
             ``max_side_slides``,
             ``pad_margin``, ``palm_clearance``, ``contact_tolerance``, ``pregrasp_margin``,
@@ -125,6 +136,7 @@ def plan_grasps(
     ):
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
             raise OutOfRangeError(f"{name} must be a non-negative integer, got {value!r}")
+    obstacles = _obstacles(occluded)
     poses, widths, scores, contacts, normals, reason, stats = _core.plan_grasps(
         obj.points,
         obj.normals,
@@ -137,6 +149,7 @@ def plan_grasps(
         friction=float(friction),
         approach_distance=float(approach_distance),
         max_grasps=int(max_grasps),
+        obstacle_points=obstacles,
         **options,
     )
     grasps = GraspSet(poses, widths, scores, contacts, normals, reason, stats)
@@ -159,24 +172,42 @@ def check_grasp(
     approach_distance: float = 0.10,
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,
+    occluded: Any = None,
 ) -> dict[str, bool]:
     """Which parts of a grasp collide with ``scene`` (brute force over every point):
-    ``palm``, ``finger0``, ``finger1``, ``table`` (see the planner's collision model)."""
+    ``palm``, ``finger0``, ``finger1``, ``table`` (see the planner's collision model),
+    and, given ``occluded`` points as :func:`plan_grasps` takes them,
+    ``between_pads`` (an occluded point between the closed pads; occluded
+    points count for palm and fingers too)."""
     g = gripper if gripper is not None else ParallelJawGripper.pg70()
     table = None if table_height is None else ((0.0, 0.0, 1.0), float(table_height))
     T = np.ascontiguousarray(T_world_tcp, dtype=np.float64)
-    palm, f0, f1, _, on_table = _core.check_grasp(
+    obstacles = _obstacles(occluded)
+    palm, f0, f1, between, on_table = _core.check_grasp(
         scene.points,
         T,
         float(width),
         g.as_tuple(),
         table,
-        None,
+        obstacles,
         contact_tolerance=contact_tolerance,
         pregrasp_margin=pregrasp_margin,
         approach_distance=approach_distance,
     )
-    return {"palm": palm, "finger0": f0, "finger1": f1, "table": on_table}
+    report = {"palm": palm, "finger0": f0, "finger1": f1, "table": on_table}
+    if obstacles is not None:
+        report["between_pads"] = between
+    return report
+
+
+def _obstacles(occluded: Any) -> FloatArray | None:
+    """``occluded`` as the (M, 3) float64 array the core takes (M may be 0)."""
+    if occluded is None:
+        return None
+    array = real_array(occluded, "occluded", 2, "(M, 3)")
+    if array.shape[1] != 3:
+        raise ShapeError(f"occluded must be points of shape (M, 3), got shape {array.shape}")
+    return array
 
 
 __all__ = ["check_grasp", "plan_grasps"]

@@ -1,0 +1,72 @@
+//! Binding of the unobserved space: grid points no camera saw through.
+
+use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray2};
+use pyo3::prelude::*;
+use spectral_core::unobserved::{unobserved_points as core_unobserved, Sampling, Target};
+use spectral_core::SpectralError;
+
+use crate::convert::triples;
+use crate::errors::{run_released, to_py_err};
+use crate::visibility::DepthMaps;
+
+/// The grid points (M, 3) of the box `lo`..`hi` at `spacing` that no view of
+/// `maps` saw through, less those inside the target surface (points and
+/// outward normals) or within `target_margin` of it, and those within
+/// `shadow_reach` of it that `unshadowed` (maps of the scene without the
+/// target) saw through.
+#[pyfunction]
+#[pyo3(signature = (
+    maps, lo, hi, spacing, tolerance, target_points=None, target_normals=None, target_margin=0.0,
+    unshadowed=None, shadow_reach=0.0
+))]
+#[allow(clippy::too_many_arguments)]
+pub fn unobserved_points<'py>(
+    py: Python<'py>,
+    maps: &DepthMaps,
+    lo: (f64, f64, f64),
+    hi: (f64, f64, f64),
+    spacing: f64,
+    tolerance: f64,
+    target_points: Option<PyReadonlyArray2<'py, f64>>,
+    target_normals: Option<PyReadonlyArray2<'py, f64>>,
+    target_margin: f64,
+    unshadowed: Option<PyRef<'py, DepthMaps>>,
+    shadow_reach: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let target = match (&target_points, &target_normals) {
+        (Some(p), Some(n)) => Some((
+            triples(py, p, "target points")?,
+            triples(py, n, "target normals")?,
+        )),
+        (None, None) => None,
+        _ => {
+            return Err(to_py_err(
+                py,
+                SpectralError::ShapeMismatch {
+                    what: "target",
+                    expected: "both target points and target normals, or neither".into(),
+                    got: "only one of them".into(),
+                },
+            ))
+        }
+    };
+    let sampling = Sampling {
+        lo: [lo.0, lo.1, lo.2],
+        hi: [hi.0, hi.1, hi.2],
+        spacing,
+        tolerance,
+    };
+    let unshadowed = unshadowed.as_ref().map(|m| &m.inner);
+    let points = run_released(py, || {
+        let target = target.as_ref().map(|(points, normals)| Target {
+            points,
+            normals,
+            margin: target_margin,
+            unshadowed: unshadowed.map(|m| (m, shadow_reach)),
+        });
+        core_unobserved(&maps.inner, &sampling, target.as_ref())
+    })?;
+    let n = points.len();
+    let flat: Vec<f64> = points.into_iter().flatten().collect();
+    flat.into_pyarray(py).reshape([n, 3])
+}

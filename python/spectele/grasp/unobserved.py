@@ -1,0 +1,172 @@
+"""``unobserved_space``: the space around an object that the cameras looked
+at but did not see through, as obstacle points for :func:`~spectele.plan_grasps`.
+
+A scan shows surfaces only where rays hit them; behind and under them may be
+more of the objects (the hidden side of a neighbour, the part of it below an
+overhang). A planner that checks the hand against the scanned points alone
+sends fingers into that space. Space in the cameras' views is taken as free
+only where some view's ray passed through it before meeting a scanned surface.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import _core
+from .._validate import real_array
+from ..acquisition.depth_camera import DepthCameraModel
+from ..errors import EmptyInputError, OutOfRangeError, ShapeError
+from ..point_cloud import PointCloud
+from .gripper import ParallelJawGripper
+
+FloatArray = NDArray[np.float64]
+
+
+def gripper_reach(gripper: ParallelJawGripper, approach_distance: float) -> float:
+    """How far (m) from a grasped surface any part of the hand or its
+    approach can be: the palm's half diagonal, half a pad, the palm depth,
+    the approach and half the widest opening (the planner's own bound)."""
+    px, py, pz = (float(v) for v in gripper.palm_size)
+    return float(
+        np.hypot(px, py) / 2
+        + gripper.pad_length / 2
+        + pz
+        + approach_distance
+        + gripper.max_opening / 2
+    )
+
+
+def unobserved_space(
+    scene: PointCloud,
+    viewpoints: Any,
+    target: PointCloud | None = None,
+    *,
+    gripper: ParallelJawGripper | None = None,
+    approach_distance: float = 0.10,
+    table_height: float | None = None,
+    spacing: float = 0.005,
+    tolerance: float = 0.003,
+    target_margin: float = 0.006,
+    target_shadow: float = 0.03,
+    point_spacing: float = 0.002,
+    field_of_view_deg: tuple[float, float] | None = None,
+    stereo_baseline: float | None = None,
+) -> FloatArray:
+    """Grid points (M, 3), world frame, around ``target`` hidden from the
+    cameras: pass them as ``plan_grasps(..., occluded=...)`` (or to
+    :func:`~spectele.grasp.check_grasp`) so that palm, fingers, their closing
+    sweeps and the approach corridor keep out of space the scan could not see.
+
+    A grid point (every ``spacing`` m) is hidden when it lies in some camera
+    view's field of view (either view of a stereo camera) and no view that
+    has it in view is nearer to it, by more than ``tolerance``, than the
+    scanned surface around its pixel (the nearest over a pixel and its
+    neighbours, pixels of about ``1.5 point_spacing`` at the scene's range).
+    Space outside every field of view is outside the scan, not hidden in it:
+    the viewpoints are meant to cover the heap. The region is the target's
+    bounding box grown by the hand's reach (:func:`gripper_reach` with
+    ``approach_distance``), from ``table_height`` (if given) up to the
+    highest scanned point: objects rest on the table, nothing hangs above
+    the highest surface the cameras saw. Points inside the ``target`` surface
+    (its model at the estimated pose, outward normals) or within
+    ``target_margin`` of it are left out: its unseen back is part of it, not
+    an obstacle. So is its own shadow within ``target_shadow`` of its surface
+    (under a bowl's rim, beside a box's far side: where the fingers wrap it):
+    there a point counts as free unless it would be hidden without the
+    scanned points within ``target_margin`` of the target. That
+    trusts the target's posed model and assumes that no neighbour hides
+    behind the target alone that close to it (0: the target's shadow is an
+    obstacle too). Without ``target`` the region is around the whole scene.
+
+    Args:
+        scene: the scanned cloud (world frame) the cameras saw.
+        viewpoints: the camera poses ``T_world_camera`` (V, 4, 4), optical
+            frames (z forward, x right, y down), as a scan keeps them.
+        target: the object to grasp (points with outward normals), or None.
+        gripper: sets the reach (default :meth:`ParallelJawGripper.pg70`).
+        field_of_view_deg, stereo_baseline: of the cameras (default: the
+            cell's depth camera); 0 baseline: single-view cameras.
+
+    Raises:
+        ShapeError: viewpoints not (V, 4, 4), or scene or target not a PointCloud.
+        EmptyInputError: an empty scene, target or list of viewpoints.
+        OutOfRangeError: a spacing, tolerance or margin that is not a finite
+            length (spacing > 0), a grid of more than 2e8 points.
+    """
+    if not isinstance(scene, PointCloud):
+        raise ShapeError(f"scene must be a spectele.PointCloud, got {type(scene).__name__}")
+    if len(scene) == 0:
+        raise EmptyInputError("the scene is empty: nothing was seen")
+    if target is not None and not isinstance(target, PointCloud):
+        kind = type(target).__name__
+        raise ShapeError(f"target must be a spectele.PointCloud with normals or None, got {kind}")
+    if target is not None and len(target) == 0:
+        raise EmptyInputError("the target is empty")
+    cameras = real_array(viewpoints, "viewpoints", 3, "(V, 4, 4)")
+    if cameras.shape[1:] != (4, 4):
+        raise ShapeError(f"viewpoints must be camera poses (V, 4, 4), got shape {cameras.shape}")
+    if len(cameras) == 0:
+        raise EmptyInputError("viewpoints is empty; at least one camera pose is needed")
+    for name, value, lowest in (
+        ("spacing", spacing, 0.0),
+        ("tolerance", tolerance, 0.0),
+        ("target_margin", target_margin, 0.0),
+        ("target_shadow", target_shadow, 0.0),
+        ("point_spacing", point_spacing, 0.0),
+        ("approach_distance", approach_distance, 0.0),
+    ):
+        positive = name in ("spacing", "point_spacing")
+        if not (np.isfinite(value) and (value > lowest if positive else value >= lowest)):
+            rule = "> 0" if positive else ">= 0"
+            raise OutOfRangeError(f"{name} must be a finite length {rule} (m), got {value}")
+    if table_height is not None and not np.isfinite(table_height):
+        raise OutOfRangeError(f"table_height must be finite or None, got {table_height}")
+    g = gripper if gripper is not None else ParallelJawGripper.pg70()
+    camera = DepthCameraModel()
+    fov = np.radians(field_of_view_deg or (camera.fov_x_deg, camera.fov_y_deg))
+    fov_ok = fov.shape == (2,) and bool(np.isfinite(fov).all() and (fov > 0).all())
+    if not (fov_ok and (fov < np.pi).all()):
+        raise OutOfRangeError(
+            "field_of_view_deg must be (horizontal, vertical) angles in (0, 180) degrees, "
+            f"got {field_of_view_deg}"
+        )
+    baseline = camera.baseline if stereo_baseline is None else float(stereo_baseline)
+    ranges = np.linalg.norm(scene.points[:, None, :] - cameras[None, :, :3, 3], axis=2).min(axis=1)
+    pixel = 1.5 * point_spacing / float(np.median(ranges))
+    tan_half_fov = (float(np.tan(fov[0] / 2)), float(np.tan(fov[1] / 2)))
+    maps = _core.DepthMaps(scene.points, cameras, pixel, tan_half_fov, baseline)
+    unshadowed = None
+    if target is not None and target_shadow > 0:
+        others = _core.nearest_distances(scene.points, target.points) > target_margin
+        if others.any():
+            unshadowed = _core.DepthMaps(
+                scene.points[others], cameras, pixel, tan_half_fov, baseline
+            )
+    around = scene.points if target is None else target.points
+    reach = gripper_reach(g, approach_distance)
+    lo = around.min(axis=0) - reach
+    hi = around.max(axis=0) + reach
+    if table_height is not None:
+        lo[2] = max(lo[2], float(table_height) + spacing / 2)
+    hi[2] = min(hi[2], float(scene.points[:, 2].max()))
+    if hi[2] < lo[2]:
+        return np.zeros((0, 3))
+    points: FloatArray = _core.unobserved_points(
+        maps,
+        (float(lo[0]), float(lo[1]), float(lo[2])),
+        (float(hi[0]), float(hi[1]), float(hi[2])),
+        float(spacing),
+        float(tolerance),
+        None if target is None else target.points,
+        None if target is None else target.normals,
+        float(target_margin),
+        unshadowed,
+        float(target_shadow) if unshadowed is not None else 0.0,
+    )
+    return points
+
+
+__all__ = ["gripper_reach", "unobserved_space"]
