@@ -12,10 +12,13 @@ on its surface cloud (the part above the table). A setting with no grasp, or
 no baseline grasp, counts as a failed trial (and under "no grasp"). Heaps:
 six objects, scanned from four views; each target found by the pose estimator and planned on its
 model surface at the estimated pose (the scan alone shows each object from one
-side, with no opposite surfaces to pinch), against the whole scanned scene. The baseline
+side, with no opposite surfaces to pinch), against the whole scanned scene and
+the space around the target that the cameras did not see through
+(``unobserved_space``: the hidden sides of the neighbours). The baseline
 picks, for the same object cloud and scene, the first random antipodal pair
-in force closure with a grasp that passes the same collision checks (each
-pair tried from eight approach directions about its closing axis).
+in force closure with a grasp that passes the same collision checks, hidden
+space included (each pair tried from eight approach directions about its
+closing axis).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ import spectele as st
 from spectele.acquisition import scan_heap
 from spectele.cell import Heap
 from spectele.cell.scene import Cell
-from spectele.grasp import check_grasp
+from spectele.grasp import check_grasp, unobserved_space
 from spectele.objects import default_objects, reference_cloud
 from spectele.pose import PoseEstimator, viewpoints_of
 
@@ -204,12 +207,13 @@ def antipodal_baseline(
     rng: np.random.Generator,
     tries: int = 400,
     approaches: int = 8,
+    occluded: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float] | None:
     """The first random force-closure pair with a grasp that passes the
-    collision checks (against the scene and the object cloud, as the planner
-    checks): each pair is tried from ``approaches`` directions evenly about its
-    closing axis, from a random start, as a plain sampler would turn the hand
-    until it fits."""
+    collision checks (against the scene, the object cloud and the
+    ``occluded`` points, as the planner checks): each pair is tried from
+    ``approaches`` directions evenly about its closing axis, from a random
+    start, as a plain sampler would turn the hand until it fits."""
     p, n = obj.points, obj.normals
     if scene is not obj:
         scene = st.PointCloud(
@@ -237,7 +241,8 @@ def antipodal_baseline(
             T = np.eye(4)
             T[:3, 0], T[:3, 1], T[:3, 2] = np.cross(y, z), y, z
             T[:3, 3] = (p[i] + p[j]) / 2
-            if not any(check_grasp(scene, T, float(w[j]), table_height=0.0).values()):
+            report = check_grasp(scene, T, float(w[j]), table_height=0.0, occluded=occluded)
+            if not any(report.values()):
                 return T, float(w[j])
     return None
 
@@ -302,8 +307,14 @@ def main() -> None:
             )
             keep = posed.points[:, 2] > 0.003
             obj = st.PointCloud(posed.points[keep], posed.normals[keep])
+            hidden = unobserved_space(scan.cloud, views, obj, table_height=0.0)
             grasps = st.plan_grasps(
-                obj, scene=scan.cloud, table_height=0.0, max_grasps=1, object_tolerance=0.006
+                obj,
+                scene=scan.cloud,
+                table_height=0.0,
+                max_grasps=1,
+                object_tolerance=0.006,
+                occluded=hidden,
             )
             record(
                 "heap spectgrasp",
@@ -311,7 +322,7 @@ def main() -> None:
                 if len(grasps)
                 else None,
             )
-            base = antipodal_baseline(obj, scan.cloud, rng)
+            base = antipodal_baseline(obj, scan.cloud, rng, occluded=hidden)
             record("heap antipodal", trial(model, ids, heap.cell, name, *base) if base else None)
 
     print(

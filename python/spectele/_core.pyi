@@ -239,11 +239,11 @@ def unobserved_points(
     target_points: _F64 | None = None,
     target_normals: _F64 | None = None,
     target_margin: float = 0.0,
-    unshadowed: DepthMaps | None = None,
     shadow_reach: float = 0.0,
+    others: DepthMaps | None = None,
 ) -> _F64:
-    """Grid points (M, 3) of the box no view of ``maps`` saw through, less the target's
-    and, within ``shadow_reach`` of it, those ``unshadowed`` saw through."""
+    """Grid points (M, 3) of the box hidden in the views of ``maps``, less the target's
+    and, within ``shadow_reach`` of it, those not hidden in ``others``."""
 
 def check_grasp(
     scene_points: _F64,

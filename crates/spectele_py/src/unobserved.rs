@@ -12,12 +12,12 @@ use crate::visibility::DepthMaps;
 /// The grid points (M, 3) of the box `lo`..`hi` at `spacing` that no view of
 /// `maps` saw through, less those inside the target surface (points and
 /// outward normals) or within `target_margin` of it, and those within
-/// `shadow_reach` of it that `unshadowed` (maps of the scene without the
-/// target) saw through.
+/// `shadow_reach` of it that are not hidden in `others` (maps of the scene
+/// without the target; None: nothing else was seen).
 #[pyfunction]
 #[pyo3(signature = (
     maps, lo, hi, spacing, tolerance, target_points=None, target_normals=None, target_margin=0.0,
-    unshadowed=None, shadow_reach=0.0
+    shadow_reach=0.0, others=None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn unobserved_points<'py>(
@@ -30,8 +30,8 @@ pub fn unobserved_points<'py>(
     target_points: Option<PyReadonlyArray2<'py, f64>>,
     target_normals: Option<PyReadonlyArray2<'py, f64>>,
     target_margin: f64,
-    unshadowed: Option<PyRef<'py, DepthMaps>>,
     shadow_reach: f64,
+    others: Option<PyRef<'py, DepthMaps>>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let target = match (&target_points, &target_normals) {
         (Some(p), Some(n)) => Some((
@@ -56,13 +56,14 @@ pub fn unobserved_points<'py>(
         spacing,
         tolerance,
     };
-    let unshadowed = unshadowed.as_ref().map(|m| &m.inner);
+    let others = others.as_ref().map(|m| &m.inner);
     let points = run_released(py, || {
         let target = target.as_ref().map(|(points, normals)| Target {
             points,
             normals,
             margin: target_margin,
-            unshadowed: unshadowed.map(|m| (m, shadow_reach)),
+            shadow_reach,
+            others,
         });
         core_unobserved(&maps.inner, &sampling, target.as_ref())
     })?;

@@ -31,9 +31,11 @@ pub struct Target<'a> {
     pub points: &'a [[f64; 3]],
     pub normals: &'a [[f64; 3]],
     pub margin: f64,
-    /// Depth maps of the scene without the target, and the distance (m)
-    /// from its surface within which they decide (its own shadow is free).
-    pub unshadowed: Option<(&'a DepthMaps, f64)>,
+    /// Within this distance (m) of its surface the target casts no shadow
+    /// (0: it does): only `others` decide there.
+    pub shadow_reach: f64,
+    /// Depth maps of the scene without the target (None: nothing else was seen).
+    pub others: Option<&'a DepthMaps>,
 }
 
 /// Where and how finely to sample.
@@ -159,7 +161,7 @@ impl<'a> TargetTest<'a> {
                 got: "a zero normal".into(),
             });
         }
-        let reach = target.unshadowed.map_or(0.0, |(_, reach)| reach);
+        let reach = target.shadow_reach;
         for (what, value) in [
             ("target margin", target.margin),
             ("target shadow reach", reach),
@@ -204,9 +206,9 @@ impl<'a> TargetTest<'a> {
         if nearest.dist_sq <= margin * margin || inside {
             return true;
         }
-        self.target.unshadowed.is_some_and(|(maps, reach)| {
-            nearest.dist_sq <= reach * reach && !maps.hidden(p, tolerance)
-        })
+        let reach = self.target.shadow_reach;
+        nearest.dist_sq <= reach * reach
+            && self.target.others.is_none_or(|m| !m.hidden(p, tolerance))
     }
 }
 
@@ -293,7 +295,8 @@ mod tests {
             points: &scene,
             normals: &normals,
             margin: 0.006,
-            unshadowed: None,
+            shadow_reach: 0.0,
+            others: None,
         };
         let others = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
         assert!(others.len() < all.len());
@@ -325,7 +328,8 @@ mod tests {
             points: &target,
             normals: &normals,
             margin: 0.004,
-            unshadowed: Some((&without, reach)),
+            shadow_reach: reach,
+            others: Some(&without),
         };
         let occluded = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
         let gap = |p: &[f64; 3]| -0.03 - p[0];
@@ -376,14 +380,16 @@ mod tests {
             points: &scene,
             normals: &normals[1..],
             margin: 0.0,
-            unshadowed: None,
+            shadow_reach: 0.0,
+            others: None,
         };
         assert!(unobserved_points(&maps, &good, Some(&short)).is_err());
         let negative = Target {
             points: &scene,
             normals: &normals,
             margin: -1.0,
-            unshadowed: None,
+            shadow_reach: 0.0,
+            others: None,
         };
         assert!(unobserved_points(&maps, &good, Some(&negative)).is_err());
     }

@@ -138,13 +138,11 @@ def unobserved_space(
     pixel = 1.5 * point_spacing / float(np.median(ranges))
     tan_half_fov = (float(np.tan(fov[0] / 2)), float(np.tan(fov[1] / 2)))
     maps = _core.DepthMaps(scene.points, cameras, pixel, tan_half_fov, baseline)
-    unshadowed = None
+    others = None
     if target is not None and target_shadow > 0:
-        others = _core.nearest_distances(scene.points, target.points) > target_margin
-        if others.any():
-            unshadowed = _core.DepthMaps(
-                scene.points[others], cameras, pixel, tan_half_fov, baseline
-            )
+        rest = _core.nearest_distances(scene.points, target.points) > target_margin
+        if rest.any():
+            others = _core.DepthMaps(scene.points[rest], cameras, pixel, tan_half_fov, baseline)
     around = scene.points if target is None else target.points
     reach = gripper_reach(g, approach_distance)
     lo = around.min(axis=0) - reach
@@ -163,8 +161,8 @@ def unobserved_space(
         None if target is None else target.points,
         None if target is None else target.normals,
         float(target_margin),
-        unshadowed,
-        float(target_shadow) if unshadowed is not None else 0.0,
+        0.0 if target is None else float(target_shadow),
+        others,
     )
     return points
 

@@ -1,0 +1,124 @@
+"""The unobserved space around a target and grasp planning that keeps out of it.
+
+The scene: a camera level with the table looks along +x at a tall box (the
+target); a second box stands behind it, hidden from the camera. The scan holds
+only the target's front face.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import spectele as st
+from spectele.errors import NonFiniteError, OutOfRangeError, ShapeError
+from spectele.grasp import check_grasp, unobserved_space
+
+HALF = np.array([0.02, 0.02, 0.05])
+HIDDEN_BOX = np.array([0.10, 0.0, 0.05])
+
+
+def box_surface(half: np.ndarray, centre: np.ndarray, step: float) -> st.PointCloud:
+    """Points every ``step`` on the faces of a box, outward normals."""
+    points, normals = [], []
+    for axis in range(3):
+        u, v = [a for a in range(3) if a != axis]
+        grid = np.stack(
+            np.meshgrid(
+                np.arange(-half[u], half[u] + 1e-9, step),
+                np.arange(-half[v], half[v] + 1e-9, step),
+            ),
+            axis=-1,
+        ).reshape(-1, 2)
+        for sign in (-1.0, 1.0):
+            p = np.zeros((len(grid), 3))
+            p[:, axis] = sign * half[axis]
+            p[:, [u, v]] = grid
+            n = np.zeros_like(p)
+            n[:, axis] = sign
+            points.append(p + centre)
+            normals.append(n)
+    return st.PointCloud(np.vstack(points), np.vstack(normals))
+
+
+def camera_looking_along_x() -> np.ndarray:
+    """``T_world_camera`` of an optical frame (z forward, y down) at x = -0.5."""
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = [0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]
+    T[:3, 3] = [-0.5, 0.0, 0.05]
+    return T
+
+
+@pytest.fixture(scope="module")
+def scene() -> tuple[st.PointCloud, st.PointCloud, np.ndarray, np.ndarray]:
+    """(target model, scan, camera poses, unobserved points)."""
+    target = box_surface(HALF, HALF * [0, 0, 1], 0.003)
+    front = target.points[:, 0] < -HALF[0] + 1e-9
+    scan = st.PointCloud(target.points[front], target.normals[front])
+    views = camera_looking_along_x()[None]
+    hidden = unobserved_space(scan, views, target, table_height=0.0, stereo_baseline=0.0)
+    return target, scan, views, hidden
+
+
+def near(points: np.ndarray, q: np.ndarray, within: float) -> bool:
+    return bool(len(points)) and float(np.linalg.norm(points - q, axis=1).min()) < within
+
+
+def test_space_hidden_behind_the_target_far_from_it_is_unobserved(
+    scene: tuple[st.PointCloud, st.PointCloud, np.ndarray, np.ndarray],
+) -> None:
+    target, _, _, hidden = scene
+    assert hidden.shape[1] == 3 and len(hidden) > 0
+    # The hidden box's place, 8 cm behind the target, is not known to be free.
+    assert near(hidden, HIDDEN_BOX, 0.005)
+    # In front of the target the camera saw through; beside it, out of view or
+    # seen past its edges: free.
+    assert not near(hidden, np.array([-0.06, 0.0, 0.05]), 0.01)
+    # Nothing inside the target or right at its hidden back (its own side).
+    inside = np.all(np.abs(hidden - HALF * [0, 0, 1]) < HALF + 0.005, axis=1)
+    assert not inside.any()
+    assert not near(hidden, np.array([HALF[0] + 0.01, 0.0, 0.05]), 0.004)
+    # All of it lies in the target's shadow, behind it.
+    assert (hidden[:, 0] > HALF[0]).all()
+
+
+def test_a_grasp_through_the_unseen_space_is_rejected_only_with_the_option(
+    scene: tuple[st.PointCloud, st.PointCloud, np.ndarray, np.ndarray],
+) -> None:
+    target, scan, _, hidden = scene
+    free = st.plan_grasps(target, scene=scan, table_height=0.0, rotations_about_axis=12)
+    careful = st.plan_grasps(
+        target, scene=scan, table_height=0.0, rotations_about_axis=12, occluded=hidden
+    )
+    assert len(careful) > 0
+    through = [
+        i
+        for i in range(len(free))
+        if any(check_grasp(scan, free.poses[i], free.widths[i], occluded=hidden).values())
+    ]
+    assert through, "some grasp without the option comes in through the hidden box"
+    # Among them those that come in from behind (approach along -x).
+    assert any(free.poses[i][0, 2] < -0.9 for i in through)
+    assert len(careful) < len(free)
+    for T, w in zip(careful.poses, careful.widths, strict=True):
+        report = check_grasp(scan, T, w, table_height=0.0, occluded=hidden)
+        assert not any(report.values()), report
+
+
+def test_bad_input_names_what_was_wrong(
+    scene: tuple[st.PointCloud, st.PointCloud, np.ndarray, np.ndarray],
+) -> None:
+    target, scan, views, _ = scene
+    with pytest.raises(ShapeError, match=r"\(V, 4, 4\)"):
+        unobserved_space(scan, np.zeros((2, 3)), target)
+    with pytest.raises(ShapeError, match="PointCloud"):
+        unobserved_space(scan.points, views, target)  # type: ignore[arg-type]
+    with pytest.raises(OutOfRangeError, match="spacing must be a finite length > 0"):
+        unobserved_space(scan, views, target, spacing=0.0)
+    with pytest.raises(OutOfRangeError, match="target_shadow"):
+        unobserved_space(scan, views, target, target_shadow=-1.0)
+    with pytest.raises(OutOfRangeError, match="at most 200000000 points"):
+        unobserved_space(scan, views, target, spacing=1e-4)
+    with pytest.raises(ShapeError, match=r"occluded must be points of shape \(M, 3\)"):
+        st.plan_grasps(target, scene=scan, occluded=np.zeros((4, 2)))
+    with pytest.raises(NonFiniteError, match="occluded"):
+        st.plan_grasps(target, scene=scan, occluded=np.full((1, 3), np.nan))
