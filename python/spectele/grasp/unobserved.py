@@ -49,7 +49,7 @@ def unobserved_space(
     table_height: float | None = None,
     spacing: float = 0.005,
     tolerance: float = 0.003,
-    target_margin: float = 0.006,
+    target_margin: float = 0.003,
     target_shadow: float = 0.03,
     point_spacing: float = 0.002,
     field_of_view_deg: tuple[float, float] | None = None,
@@ -87,6 +87,10 @@ def unobserved_space(
             frames (z forward, x right, y down), as a scan keeps them.
         target: the object to grasp (points with outward normals), or None.
         gripper: sets the reach (default :meth:`ParallelJawGripper.pg70`).
+        target_margin: how far (m) the target's posed model may be off its
+            scanned surface: scanned points this close to it are its own.
+            Larger margins let neighbours that touch the target slip through
+            (in the grasp-success bench 0.004 and more did).
         field_of_view_deg, stereo_baseline: of the cameras (default: the
             cell's depth camera); 0 baseline: single-view cameras.
 
