@@ -213,6 +213,7 @@ def plan_grasps(
     palm_clearance: float = 0.005,
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,
+    min_pregrasp_margin: float = 0.002,
     approach_distance: float = 0.1,
     table_clearance: float = 0.005,
     reject_foreign_between_pads: bool = True,
@@ -255,6 +256,7 @@ def check_grasp(
     *,
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,
+    min_pregrasp_margin: float = 0.002,
     approach_distance: float = 0.1,
 ) -> tuple[bool, bool, bool, bool, bool]:
     """(palm, finger 0, finger 1, foreign between pads, table) collisions of one grasp."""

@@ -15,6 +15,7 @@ fn model(table: Option<TablePlane>) -> CollisionModel {
         gripper: ParallelJawGripper::pg70(),
         contact_tolerance: 0.001,
         pregrasp_margin: 0.01,
+        min_pregrasp_margin: 0.002,
         approach_distance: 0.1,
         table,
     }

@@ -66,6 +66,7 @@ fn a_box_is_grasped_across_opposite_faces_and_nothing_returned_collides() {
         gripper,
         contact_tolerance: options.contact_tolerance,
         pregrasp_margin: options.pregrasp_margin,
+        min_pregrasp_margin: options.min_pregrasp_margin,
         approach_distance: options.approach_distance,
         table: Some(table),
     };
@@ -235,6 +236,7 @@ fn obstacle_points_block_the_hand_and_are_never_contacts() {
         gripper,
         contact_tolerance: options.contact_tolerance,
         pregrasp_margin: options.pregrasp_margin,
+        min_pregrasp_margin: options.min_pregrasp_margin,
         approach_distance: options.approach_distance,
         table: Some(table),
     };
@@ -262,4 +264,41 @@ fn obstacle_points_block_the_hand_and_are_never_contacts() {
         &options
     )
     .is_err());
+}
+
+#[test]
+fn an_object_nearly_as_wide_as_the_opening_is_grasped_with_the_least_margin() {
+    // 64 mm across x, 100 mm across y, standing on the table: only x fits the
+    // 70 mm opening, with 3 mm on each side (less than the 10 mm pre-grasp margin).
+    let (points, normals) = box_surface([0.032, 0.05, 0.05], [0.0, 0.0, 0.05], 8000, 6);
+    let keep: Vec<usize> = (0..points.len())
+        .filter(|&i| points[i][2] > 0.003)
+        .collect();
+    let points: Vec<[f64; 3]> = keep.iter().map(|&i| points[i]).collect();
+    let normals: Vec<[f64; 3]> = keep.iter().map(|&i| normals[i]).collect();
+    let gripper = ParallelJawGripper::pg70();
+    let options = GraspOptions {
+        table: Some(TablePlane::new([0.0, 0.0, 1.0], 0.0).unwrap()),
+        ..Default::default()
+    };
+    let plan = plan_grasps(&points, &normals, None, &gripper, &options).unwrap();
+    assert!(!plan.grasps.is_empty(), "{:?}", plan.reason);
+    for g in &plan.grasps {
+        assert!(g.width > 0.063 && g.width <= 0.066 + 1e-9, "{}", g.width);
+        assert!(g.axes[1][0].abs() > 0.99, "closing along x: {:?}", g.axes);
+    }
+    // Asking for 4 mm of room on each side leaves none.
+    let roomy = GraspOptions {
+        min_pregrasp_margin: 0.004,
+        ..options
+    };
+    let plan = plan_grasps(&points, &normals, None, &gripper, &roomy).unwrap();
+    assert!(plan.grasps.is_empty());
+    assert!(plan.reason.unwrap().contains("up to 0.062 m"));
+    // The least margin cannot exceed the margin.
+    let wrong = GraspOptions {
+        min_pregrasp_margin: 0.02,
+        ..roomy
+    };
+    assert!(plan_grasps(&points, &normals, None, &gripper, &wrong).is_err());
 }

@@ -65,7 +65,10 @@ def plan_grasps(
             contacts. None: only scanned points are obstacles.
         options: further planner settings (``slide_step``, ``max_slides``,
             ``max_side_slides``,
-            ``pad_margin``, ``palm_clearance``, ``contact_tolerance``, ``pregrasp_margin``,
+            ``pad_margin``, ``palm_clearance``, ``contact_tolerance``, ``pregrasp_margin``
+            (room on each side of the object as the jaws approach, where they open
+            that far), ``min_pregrasp_margin`` (the least room: objects up to the
+            opening less twice this are grasped),
             ``reject_foreign_between_pads``, ``table_clearance``, ``object_tolerance``,
             ``locomo_radius``, ``locomo_sigma``, ``merge_distance``,
             ``merge_angle``, ``collision_cell``, and the stability factors of the
@@ -112,6 +115,7 @@ def plan_grasps(
         "palm_clearance",
         "contact_tolerance",
         "pregrasp_margin",
+        "min_pregrasp_margin",
         "reject_foreign_between_pads",
         "table_clearance",
         "object_tolerance",
@@ -172,6 +176,7 @@ def check_grasp(
     approach_distance: float = 0.10,
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,
+    min_pregrasp_margin: float = 0.002,
     occluded: Any = None,
 ) -> dict[str, bool]:
     """Which parts of a grasp collide with ``scene`` (brute force over every point):
@@ -192,6 +197,7 @@ def check_grasp(
         obstacles,
         contact_tolerance=contact_tolerance,
         pregrasp_margin=pregrasp_margin,
+        min_pregrasp_margin=min_pregrasp_margin,
         approach_distance=approach_distance,
     )
     report = {"palm": palm, "finger0": f0, "finger1": f1, "table": on_table}

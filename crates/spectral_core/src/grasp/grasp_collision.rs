@@ -65,8 +65,12 @@ pub struct CollisionModel {
     pub gripper: ParallelJawGripper,
     /// How far the surface may rise above the contact plane under a pad (m).
     pub contact_tolerance: f64,
-    /// Extra opening on each side while approaching (m).
+    /// Extra opening on each side while approaching (m), where the gripper opens that far.
     pub pregrasp_margin: f64,
+    /// The least room on each side while approaching (m): objects up to
+    /// `max_opening - 2 min_pregrasp_margin` wide are grasped with the jaws
+    /// fully open, the margin shrinking to what the opening leaves.
+    pub min_pregrasp_margin: f64,
     /// Length of the straight approach along `+z` to the grasp (m).
     pub approach_distance: f64,
     pub table: Option<TablePlane>,
@@ -115,6 +119,7 @@ impl CollisionModel {
         for (what, value) in [
             ("contact_tolerance", self.contact_tolerance),
             ("pregrasp_margin", self.pregrasp_margin),
+            ("min_pregrasp_margin", self.min_pregrasp_margin),
             ("approach_distance", self.approach_distance),
         ] {
             if !(value.is_finite() && (0.0..10.0).contains(&value)) {
@@ -124,6 +129,16 @@ impl CollisionModel {
                     got: value.to_string(),
                 });
             }
+        }
+        if self.min_pregrasp_margin > self.pregrasp_margin {
+            return Err(SpectralError::OutOfRange {
+                what: "min_pregrasp_margin",
+                accepted: format!(
+                    "a length up to pregrasp_margin ({} m)",
+                    self.pregrasp_margin
+                ),
+                got: self.min_pregrasp_margin.to_string(),
+            });
         }
         if self.contact_tolerance >= 0.5 * self.gripper.pad_thickness.max(1e-3) + 0.01 {
             return Err(SpectralError::OutOfRange {
@@ -141,9 +156,9 @@ impl CollisionModel {
     }
 
     /// The widest jaw width a grasp may have: the jaws approach with at least
-    /// half the pre-grasp margin (and the contact tolerance) of room on each side.
+    /// the least pre-grasp margin (and the contact tolerance) of room on each side.
     pub fn max_width(&self) -> f64 {
-        self.gripper.max_opening - 2.0 * self.contact_tolerance.max(0.5 * self.pregrasp_margin)
+        self.gripper.max_opening - 2.0 * self.contact_tolerance.max(self.min_pregrasp_margin)
     }
 
     /// The boxes of a grasp of width `width`, relative to its TCP.

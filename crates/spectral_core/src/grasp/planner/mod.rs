@@ -131,6 +131,7 @@ pub fn plan_grasps_among(
         gripper: *gripper,
         contact_tolerance: options.contact_tolerance,
         pregrasp_margin: options.pregrasp_margin,
+        min_pregrasp_margin: options.min_pregrasp_margin,
         approach_distance: options.approach_distance,
         table: options.table.map(|t| TablePlane {
             offset: t.offset + options.table_clearance,

@@ -29,6 +29,7 @@ pub struct GraspOptions {
     /// See [`crate::grasp::grasp_collision::CollisionModel`].
     pub contact_tolerance: f64,
     pub pregrasp_margin: f64,
+    pub min_pregrasp_margin: f64,
     pub approach_distance: f64,
     pub table: Option<TablePlane>,
     /// Palm and fingers keep this far above the table (m).
@@ -70,6 +71,7 @@ impl Default for GraspOptions {
             palm_clearance: 0.005,
             contact_tolerance: 0.001,
             pregrasp_margin: 0.01,
+            min_pregrasp_margin: 0.002,
             approach_distance: 0.10,
             table: None,
             table_clearance: 0.005,
