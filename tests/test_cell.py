@@ -217,6 +217,20 @@ def test_heap_names(objects: ObjectSet) -> None:
     assert set(h.names) | set(h.fell_off) == {"box_a", "can_a"}
 
 
+def test_standing_object_keeps_its_model_up_and_is_reproducible(objects: ObjectSet) -> None:
+    h = Heap.standing(objects, "can_a", seed=2)
+    assert h.settled and h.names == ("can_a",)
+    T = h.poses()["can_a"]
+    assert T[:3, 2] @ np.array([0.0, 0.0, 1.0]) > 0.999  # model z stays up
+    lowest = h.cell.object_vertices_world("can_a")[:, 2].min()
+    assert abs(lowest - h.cell.table_top_z) < 0.003
+    np.testing.assert_allclose(Heap.standing(objects, "can_a", seed=2).poses()["can_a"], T)
+    turned = Heap.standing(objects, "can_a", seed=3).poses()["can_a"]
+    assert not np.allclose(turned, T)
+    with pytest.raises(UnknownObjectError):
+        Heap.standing(objects, "teapot")
+
+
 def test_heap_bad_input(objects: ObjectSet) -> None:
     with pytest.raises(OutOfRangeError, match="between 1 and"):
         Heap.generate(objects, count=0)

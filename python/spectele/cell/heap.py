@@ -129,6 +129,27 @@ class Heap:
         report = cls._settle(cell, start=start, steps_before=drop_steps)
         return cls(cell, seed, report)
 
+    @classmethod
+    def standing(cls, objects: ObjectSet, name: str, seed: int = 0) -> Heap:
+        """One object alone, standing as its model does (model ``z`` up), turned
+        about the vertical by a random angle and set 1 mm above the table at a
+        random spot of the :data:`DROP_AREA`, then simulated until still: the
+        rest pose a person would stand it in, where :meth:`generate` leaves the
+        pose to the fall. The same seed gives the same setting."""
+        rng = np.random.default_rng(seed)
+        obj = objects[name]  # UnknownObjectError
+        cell = Cell([obj])
+        start = time.perf_counter()
+        yaw = rng.uniform(0.0, 2.0 * np.pi)
+        c, s = np.cos(yaw), np.sin(yaw)
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        verts = np.asarray(obj.vertices, dtype=np.float64) @ R.T
+        origin = cell.table_centre.copy()
+        origin[:2] += rng.uniform(-DROP_AREA / 2, DROP_AREA / 2, size=2)
+        origin[2] = cell.table_top_z + 0.001 - float(verts[:, 2].min())
+        cell.set_object_pose(obj.name, make_transform(R, origin))
+        return cls(cell, seed, cls._settle(cell, start=start))
+
     @staticmethod
     def _drop_one(cell: Cell, obj: ObjectModel, rng: np.random.Generator) -> None:
         """Release ``obj`` at rest, randomly turned, just above the pile in the drop area."""
