@@ -147,6 +147,23 @@ def test_an_object_wider_than_any_opening_gives_an_empty_set_with_a_reason() -> 
     assert grasps.reason is not None and "wider than the gripper" in grasps.reason
 
 
+def test_an_object_nearly_as_wide_as_the_opening_gets_the_least_margin() -> None:
+    # 64 mm across, 100 mm the other way: only 3 mm of the 70 mm opening is
+    # left on each side, less than the 10 mm pre-grasp margin.
+    cloud = box_cloud((0.064, 0.10, 0.10), centre=(0.0, 0.0, 0.05), n=6000)
+    above = cloud.points[:, 2] > 0.003
+    standing = st.PointCloud(cloud.points[above], cloud.normals[above])
+    grasps = st.plan_grasps(standing, table_height=0.0)
+    assert len(grasps) > 0
+    assert np.all(np.abs(grasps.widths - 0.064) < 0.001)
+    pose = grasps.poses[0]
+    assert not any(check_grasp(standing, pose, float(grasps.widths[0]), table_height=0.0).values())
+    roomy = st.plan_grasps(standing, table_height=0.0, min_pregrasp_margin=0.004)
+    assert len(roomy) == 0 and roomy.reason is not None and "0.062" in roomy.reason
+    with pytest.raises(OutOfRangeError, match="min_pregrasp_margin"):
+        st.plan_grasps(standing, min_pregrasp_margin=0.02)
+
+
 def test_bad_input_raises_clear_errors() -> None:
     cloud = box_cloud(BOX, n=500)
     with pytest.raises(NormalError, match="normals"):
