@@ -230,6 +230,7 @@ def plan_grasps(
     palm_clearance: float = 0.005,
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,
+    min_pregrasp_margin: float = 0.002,
     approach_distance: float = 0.1,
     table_clearance: float = 0.005,
     reject_foreign_between_pads: bool = True,
@@ -243,8 +244,24 @@ def plan_grasps(
     approach_weight: float = 1.0,
     centring_weight: float = 1.0,
     max_grasps: int = 0,
+    obstacle_points: _F64 | None = None,
 ) -> tuple[_F64, _F64, _F64, _F64, _F64, str | None, dict[str, int]]:
     """(poses, widths, scores, contacts, normals, reason, stats) of the planned grasps."""
+
+def unobserved_points(
+    maps: DepthMaps,
+    lo: tuple[float, float, float],
+    hi: tuple[float, float, float],
+    spacing: float,
+    tolerance: float,
+    target_points: _F64 | None = None,
+    target_normals: _F64 | None = None,
+    target_margin: float = 0.0,
+    shadow_reach: float = 0.0,
+    others: DepthMaps | None = None,
+) -> _F64:
+    """Grid points (M, 3) of the box hidden in the views of ``maps``, less the target's
+    and, within ``shadow_reach`` of it, those not hidden in ``others``."""
 
 def check_grasp(
     scene_points: _F64,
@@ -256,6 +273,7 @@ def check_grasp(
     *,
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,
+    min_pregrasp_margin: float = 0.002,
     approach_distance: float = 0.1,
 ) -> tuple[bool, bool, bool, bool, bool]:
     """(palm, finger 0, finger 1, foreign between pads, table) collisions of one grasp."""

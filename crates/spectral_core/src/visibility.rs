@@ -12,6 +12,9 @@
 //! A stereo camera (the cell's structured-light sensor) measures only what
 //! both of its views see, so it sees a point only when its partner view, one
 //! baseline along its x axis, does as well.
+//!
+//! The same maps say which space in the cameras' views no ray passed
+//! through ([`DepthMaps::hidden`]): it may hold surfaces no view saw.
 
 use crate::error::{Result, SpectralError};
 use crate::euler::Matrix3;
@@ -128,6 +131,30 @@ impl DepthMaps {
             }
         }
         visible
+    }
+
+    /// Whether `point` is hidden from the cameras: in some single view's
+    /// field of view (either view of a stereo pair), and in none of those
+    /// views nearer, by more than `tolerance` (m), than the scene surface
+    /// recorded around its pixel. The nearest range over the pixel and its
+    /// eight neighbours is taken, so the gaps between sparse scene points and
+    /// the borders of silhouettes do not read as seen-through space. Pixels
+    /// with no scene point see through (the ray met nothing, or something the
+    /// scan dropped, such as the table). A point outside every field of view
+    /// is not hidden: it is outside the scan, not behind anything in it.
+    pub fn hidden(&self, point: [f64; 3], tolerance: f64) -> bool {
+        let mut in_some_view = false;
+        for frame in self.cameras.iter().flatten() {
+            if !frame.in_view(point) {
+                continue;
+            }
+            in_some_view = true;
+            let (pixel, range) = frame.project(point, self.pixel);
+            if frame.nearest_around(pixel) > range + tolerance {
+                return false;
+            }
+        }
+        in_some_view
     }
 }
 
@@ -351,6 +378,17 @@ impl Frame {
     /// Nearest scene range seen through `pixel` (infinite outside the map).
     fn depth_at(&self, pixel: [i64; 2]) -> f64 {
         self.cell(pixel).map_or(f64::INFINITY, |c| self.depth[c])
+    }
+
+    /// Nearest scene range over `pixel` and its eight neighbours.
+    fn nearest_around(&self, pixel: [i64; 2]) -> f64 {
+        let mut nearest = f64::INFINITY;
+        for du in -1..=1 {
+            for dv in -1..=1 {
+                nearest = nearest.min(self.depth_at([pixel[0] + du, pixel[1] + dv]));
+            }
+        }
+        nearest
     }
 }
 
