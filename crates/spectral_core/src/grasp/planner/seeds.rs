@@ -17,7 +17,10 @@ impl Context<'_> {
         let (max_dx, max_dz) = (g.pad_width - 2.0 * m, g.pad_length - 2.0 * m);
         let (w_lo, w_hi) = self.width_range;
         let closing = [0.0, 1.0, 0.0];
-        let fits = |pa: &HandPoint, pb: &HandPoint| -> Option<f64> {
+        // The squared offset across the closing axis of a pair that fits the
+        // jaws and pads; force closure is tested apart, only for pairs that
+        // would beat the best so far.
+        let offset = |pa: &HandPoint, pb: &HandPoint| -> Option<f64> {
             let w = pa.p[1] - pb.p[1];
             if w < w_lo || w > w_hi {
                 return None;
@@ -27,50 +30,28 @@ impl Context<'_> {
             if dx.abs() > max_dx || dz.abs() > max_dz {
                 return None;
             }
-            if !antipodal(self.cone, pa.p, pa.n, pb.p, pb.n, closing) {
-                return None;
-            }
             Some(dx * dx + dz * dz)
         };
-        // Partners lie within the pad width across x: search a window of the
-        // other finger's candidates sorted by x.
-        let by_x = |points: &[HandPoint]| {
-            let mut order: Vec<u32> = (0..points.len() as u32).collect();
-            order.sort_by(|&i, &j| points[i as usize].p[0].total_cmp(&points[j as usize].p[0]));
-            let xs: Vec<f64> = order.iter().map(|&i| points[i as usize].p[0]).collect();
-            (order, xs)
-        };
+        let closes =
+            |pa: &HandPoint, pb: &HandPoint| antipodal(self.cone, pa.p, pa.n, pb.p, pb.n, closing);
         let (order_a, xs_a) = by_x(a);
         let (order_b, xs_b) = by_x(b);
-        let window = |xs: &[f64], x: f64| {
-            let first = xs.partition_point(|&v| v < x - max_dx);
-            let last = xs.partition_point(|&v| v <= x + max_dx);
-            first..last
-        };
         let mut pairs = Vec::new();
         for (ia, pa) in a.iter().enumerate() {
-            let mut best: Option<(f64, u32)> = None;
-            for &ib in &order_b[window(&xs_b, pa.p[0])] {
-                if let Some(d) = fits(pa, &b[ib as usize]) {
-                    if best.is_none_or(|(bd, bi)| d < bd || (d == bd && ib < bi)) {
-                        best = Some((d, ib));
-                    }
-                }
-            }
-            if let Some((_, ib)) = best {
+            let partner = nearest_partner(&order_b, &xs_b, pa.p[0], max_dx, |ib| {
+                let pb = &b[ib as usize];
+                offset(pa, pb).map(|d| (d, move || closes(pa, pb)))
+            });
+            if let Some(ib) = partner {
                 pairs.push((ia as u32, ib));
             }
         }
         for (ib, pb) in b.iter().enumerate() {
-            let mut best: Option<(f64, u32)> = None;
-            for &ia in &order_a[window(&xs_a, pb.p[0])] {
-                if let Some(d) = fits(&a[ia as usize], pb) {
-                    if best.is_none_or(|(bd, bi)| d < bd || (d == bd && ia < bi)) {
-                        best = Some((d, ia));
-                    }
-                }
-            }
-            if let Some((_, ia)) = best {
+            let partner = nearest_partner(&order_a, &xs_a, pb.p[0], max_dx, |ia| {
+                let pa = &a[ia as usize];
+                offset(pa, pb).map(|d| (d, move || closes(pa, pb)))
+            });
+            if let Some(ia) = partner {
                 pairs.push((ia, ib as u32));
             }
         }
@@ -169,4 +150,55 @@ impl Context<'_> {
         );
         z_hi.min(nearest + half_len - self.options.palm_clearance.max(1e-6))
     }
+}
+
+/// Candidates sorted by hand `x`: their indices and their `x`.
+fn by_x(points: &[HandPoint]) -> (Vec<u32>, Vec<f64>) {
+    let mut order: Vec<u32> = (0..points.len() as u32).collect();
+    order.sort_by(|&i, &j| points[i as usize].p[0].total_cmp(&points[j as usize].p[0]));
+    let xs: Vec<f64> = order.iter().map(|&i| points[i as usize].p[0]).collect();
+    (order, xs)
+}
+
+/// The partner (index into `order`'s candidates, sorted by `x` in `xs`) with
+/// the smallest squared offset `d` (ties: the smaller index) among those within
+/// `max_dx` of `x` for which `offset` gives `(d, closes)` and `closes()` holds.
+/// Scans outwards from `x` and stops where `dx^2` alone exceeds the best `d`,
+/// and tests `closes` (force closure, the dear part) only for a better `d`.
+fn nearest_partner<C: Fn() -> bool>(
+    order: &[u32],
+    xs: &[f64],
+    x: f64,
+    max_dx: f64,
+    offset: impl Fn(u32) -> Option<(f64, C)>,
+) -> Option<u32> {
+    let first = xs.partition_point(|&v| v < x - max_dx);
+    let last = xs.partition_point(|&v| v <= x + max_dx);
+    let middle = first + xs[first..last].partition_point(|&v| v < x);
+    let mut best: Option<(f64, u32)> = None;
+    // Whether candidates farther than `k` along x may still beat the best.
+    let mut consider = |k: usize| -> bool {
+        let dx = xs[k] - x;
+        if best.is_some_and(|(bd, _)| dx * dx > bd) {
+            return false;
+        }
+        let i = order[k];
+        if let Some((d, closes)) = offset(i) {
+            if best.is_none_or(|(bd, bi)| d < bd || (d == bd && i < bi)) && closes() {
+                best = Some((d, i));
+            }
+        }
+        true
+    };
+    for k in middle..last {
+        if !consider(k) {
+            break;
+        }
+    }
+    for k in (first..middle).rev() {
+        if !consider(k) {
+            break;
+        }
+    }
+    best.map(|(_, i)| i)
 }
