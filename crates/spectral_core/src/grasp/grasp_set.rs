@@ -3,7 +3,9 @@
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
-use super::vec3::{sub, Vec3};
+use rayon::prelude::*;
+
+use super::vec3::{dot, sub, Vec3};
 
 /// One parallel-jaw grasp.
 #[derive(Debug, Clone, PartialEq)]
@@ -83,20 +85,37 @@ fn cos_rotation_angle(a: &[Vec3; 3], b: &[Vec3; 3]) -> f64 {
 /// Sorts `grasps` by decreasing score (stable: equal scores keep their order)
 /// and drops every grasp whose TCP lies within `distance` of a better kept
 /// grasp's and whose orientation is within `angle` (radians) of it.
-pub fn merge_and_sort(mut grasps: Vec<Grasp>, distance: f64, angle: f64) -> Vec<Grasp> {
-    grasps.sort_by(|a, b| b.score.total_cmp(&a.score));
+pub fn merge_and_sort(grasps: Vec<Grasp>, distance: f64, angle: f64) -> Vec<Grasp> {
+    // Sort indices, not the grasps themselves (they are large), in parallel.
+    let mut ranked: Vec<(f64, u32)> = grasps
+        .iter()
+        .enumerate()
+        .map(|(i, g)| (g.score, i as u32))
+        .collect();
+    ranked.par_sort_by(|a, b| b.0.total_cmp(&a.0));
+    let order: Vec<u32> = ranked.into_iter().map(|(_, i)| i).collect();
+    let pick = |kept: &[u32]| kept.iter().map(|&i| grasps[i as usize].clone()).collect();
     if distance <= 0.0 {
-        return grasps;
+        return pick(&order);
     }
     let cos_limit = angle.cos();
+    // Frames within the angle have approach axes within it: a cheap first test
+    // (with slack for rounding).
+    let cos_approach = cos_limit - 1e-9;
+    let d2 = distance * distance;
     // Buckets of twice the distance: a ball of that radius meets at most two
     // buckets along each axis, the point's own and the nearer neighbour.
     let size = 2.0 * distance;
-    let mut buckets: CellMap<[i64; 3], Vec<usize>> = CellMap::default();
-    let mut kept: Vec<Grasp> = Vec::with_capacity(grasps.len());
-    let d2 = distance * distance;
-    for g in grasps {
-        let scaled = g.tcp.map(|v| v / size);
+    // What the comparisons read, best first and side by side; buckets hold
+    // the kept grasps' ranks.
+    let frames: Vec<(Vec3, [Vec3; 3])> = order
+        .iter()
+        .map(|&i| (grasps[i as usize].tcp, grasps[i as usize].axes))
+        .collect();
+    let mut buckets: CellMap<[i64; 3], Vec<u32>> = CellMap::default();
+    let mut kept: Vec<u32> = Vec::with_capacity(frames.len());
+    for (r, (tcp, axes)) in frames.iter().enumerate() {
+        let scaled = tcp.map(|v| v / size);
         let k = scaled.map(|v| v.floor() as i64);
         let side = [0, 1, 2].map(|i| {
             if scaled[i] - (k[i] as f64) < 0.5 {
@@ -109,11 +128,12 @@ pub fn merge_and_sort(mut grasps: Vec<Grasp>, distance: f64, angle: f64) -> Vec<
         'search: for corner in 0..8 {
             let cell = [0, 1, 2].map(|i| k[i] + if corner >> i & 1 == 1 { side[i] } else { 0 });
             if let Some(list) = buckets.get(&cell) {
-                for &i in list {
-                    let o = &kept[i];
-                    let e = sub(o.tcp, g.tcp);
+                for &j in list {
+                    let (o_tcp, o_axes) = &frames[j as usize];
+                    let e = sub(*o_tcp, *tcp);
                     if e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < d2
-                        && cos_rotation_angle(&o.axes, &g.axes) > cos_limit
+                        && dot(o_axes[2], axes[2]) > cos_approach
+                        && cos_rotation_angle(o_axes, axes) > cos_limit
                     {
                         duplicate = true;
                         break 'search;
@@ -122,11 +142,11 @@ pub fn merge_and_sort(mut grasps: Vec<Grasp>, distance: f64, angle: f64) -> Vec<
             }
         }
         if !duplicate {
-            buckets.entry(k).or_default().push(kept.len());
-            kept.push(g);
+            buckets.entry(k).or_default().push(r as u32);
+            kept.push(order[r]);
         }
     }
-    kept
+    pick(&kept)
 }
 
 #[cfg(test)]
