@@ -38,19 +38,27 @@ impl Context<'_> {
         let (order_b, xs_b) = by_x(b);
         let mut pairs = Vec::new();
         for (ia, pa) in a.iter().enumerate() {
-            let partner = nearest_partner(&order_b, &xs_b, pa.p[0], max_dx, |ib| {
-                let pb = &b[ib as usize];
-                offset(pa, pb).map(|d| (d, move || closes(pa, pb)))
-            });
+            let partner = nearest_partner(
+                &order_b,
+                &xs_b,
+                pa.p[0],
+                max_dx,
+                |ib| offset(pa, &b[ib as usize]),
+                |ib| closes(pa, &b[ib as usize]),
+            );
             if let Some(ib) = partner {
                 pairs.push((ia as u32, ib));
             }
         }
         for (ib, pb) in b.iter().enumerate() {
-            let partner = nearest_partner(&order_a, &xs_a, pb.p[0], max_dx, |ia| {
-                let pa = &a[ia as usize];
-                offset(pa, pb).map(|d| (d, move || closes(pa, pb)))
-            });
+            let partner = nearest_partner(
+                &order_a,
+                &xs_a,
+                pb.p[0],
+                max_dx,
+                |ia| offset(&a[ia as usize], pb),
+                |ia| closes(&a[ia as usize], pb),
+            );
             if let Some(ia) = partner {
                 pairs.push((ia, ib as u32));
             }
@@ -161,44 +169,57 @@ fn by_x(points: &[HandPoint]) -> (Vec<u32>, Vec<f64>) {
 }
 
 /// The partner (index into `order`'s candidates, sorted by `x` in `xs`) with
-/// the smallest squared offset `d` (ties: the smaller index) among those within
-/// `max_dx` of `x` for which `offset` gives `(d, closes)` and `closes()` holds.
-/// Scans outwards from `x` and stops where `dx^2` alone exceeds the best `d`,
-/// and tests `closes` (force closure, the dear part) only for a better `d`.
-fn nearest_partner<C: Fn() -> bool>(
+/// the smallest squared offset `offset(i)` (ties: the smaller index) among
+/// those within `max_dx` of `x` that have an offset and for which `closes(i)`.
+/// Scans outwards from `x` and stops where `dx^2` alone exceeds the best
+/// offset, and tests `closes` (force closure, the dear part) only for a better one.
+#[inline]
+fn nearest_partner(
     order: &[u32],
     xs: &[f64],
     x: f64,
     max_dx: f64,
-    offset: impl Fn(u32) -> Option<(f64, C)>,
+    offset: impl Fn(u32) -> Option<f64>,
+    closes: impl Fn(u32) -> bool,
 ) -> Option<u32> {
     let first = xs.partition_point(|&v| v < x - max_dx);
     let last = xs.partition_point(|&v| v <= x + max_dx);
     let middle = first + xs[first..last].partition_point(|&v| v < x);
     let mut best: Option<(f64, u32)> = None;
-    // Whether candidates farther than `k` along x may still beat the best.
-    let mut consider = |k: usize| -> bool {
+    scan_partners(middle..last, order, xs, x, &offset, &closes, &mut best);
+    scan_partners(
+        (first..middle).rev(),
+        order,
+        xs,
+        x,
+        &offset,
+        &closes,
+        &mut best,
+    );
+    best.map(|(_, i)| i)
+}
+
+/// One direction of [`nearest_partner`]'s scan, improving `best`.
+#[inline]
+fn scan_partners(
+    ks: impl Iterator<Item = usize>,
+    order: &[u32],
+    xs: &[f64],
+    x: f64,
+    offset: &impl Fn(u32) -> Option<f64>,
+    closes: &impl Fn(u32) -> bool,
+    best: &mut Option<(f64, u32)>,
+) {
+    for k in ks {
         let dx = xs[k] - x;
         if best.is_some_and(|(bd, _)| dx * dx > bd) {
-            return false;
+            return;
         }
         let i = order[k];
-        if let Some((d, closes)) = offset(i) {
-            if best.is_none_or(|(bd, bi)| d < bd || (d == bd && i < bi)) && closes() {
-                best = Some((d, i));
+        if let Some(d) = offset(i) {
+            if best.is_none_or(|(bd, bi)| d < bd || (d == bd && i < bi)) && closes(i) {
+                *best = Some((d, i));
             }
         }
-        true
-    };
-    for k in middle..last {
-        if !consider(k) {
-            break;
-        }
     }
-    for k in (first..middle).rev() {
-        if !consider(k) {
-            break;
-        }
-    }
-    best.map(|(_, i)| i)
 }
