@@ -23,6 +23,8 @@ pub struct HandFrameGrid {
     /// Hand-frame points grouped by cell, with their index in the scene.
     points: Vec<Vec3>,
     index: Vec<u32>,
+    /// Per point whether it is foreign, and per cell the nearest foreign z
+    /// (both empty when the scene has no foreign points).
     foreign: Vec<bool>,
     start: Vec<u32>,
     min_z: Vec<f64>,
@@ -112,6 +114,7 @@ impl HandFrameGrid {
         self.start.resize(cells + 1, 0);
         // The cell of each kept point, computed once.
         self.scratch_bins.clear();
+        self.scratch_bins.reserve(n);
         for q in &self.scratch_rotated {
             let ix = self.cell_along(q[0] - lo[0]).min(self.nx - 1);
             let iy = self.cell_along(q[1] - lo[1]).min(self.ny - 1);
@@ -126,27 +129,29 @@ impl HandFrameGrid {
         self.points.resize(n, [0.0; 3]);
         self.index.clear();
         self.index.resize(n, 0);
-        self.foreign.clear();
-        self.foreign.resize(n, false);
         self.min_z.clear();
         self.min_z.resize(cells, f64::INFINITY);
         self.max_z.clear();
         self.max_z.resize(cells, f64::NEG_INFINITY);
+        let has_foreign = !foreign.is_empty();
+        self.foreign.clear();
         self.min_z_foreign.clear();
-        self.min_z_foreign.resize(cells, f64::INFINITY);
+        if has_foreign {
+            self.foreign.resize(n, false);
+            self.min_z_foreign.resize(cells, f64::INFINITY);
+        }
         // Fill each cell from its start (start[c] is advanced, then restored).
-        for (k, q) in self.scratch_rotated.iter().enumerate() {
-            let c = self.scratch_bins[k] as usize;
+        let kept = self.scratch_rotated.iter().zip(&self.scratch_bins);
+        for ((q, &bin), &original) in kept.zip(&self.scratch_cells) {
+            let c = bin as usize;
             let slot = self.start[c] as usize;
             self.start[c] += 1;
-            let original = self.scratch_cells[k];
             self.points[slot] = *q;
             self.index[slot] = original;
-            let is_foreign = foreign.get(original as usize).copied().unwrap_or(false);
-            self.foreign[slot] = is_foreign;
             self.min_z[c] = self.min_z[c].min(q[2]);
             self.max_z[c] = self.max_z[c].max(q[2]);
-            if is_foreign {
+            if has_foreign && foreign[original as usize] {
+                self.foreign[slot] = true;
                 self.min_z_foreign[c] = self.min_z_foreign[c].min(q[2]);
             }
         }
@@ -190,7 +195,7 @@ impl HandFrameGrid {
     /// (`offset >= 0`); the one formula for binning and for queries.
     #[inline]
     fn cell_along(&self, offset: f64) -> usize {
-        (offset * self.inverse_cell) as usize
+        cell_index(offset * self.inverse_cell)
     }
 
     /// A window that keeps every point ([`HandFrameGrid::rebuild`]).
@@ -207,12 +212,15 @@ impl HandFrameGrid {
         if b < 0.0 || a >= count as f64 || count == 0 {
             return None;
         }
-        Some((a.max(0.0) as usize, (b as usize).min(count - 1)))
+        Some((cell_index(a.max(0.0)), cell_index(b).min(count - 1)))
     }
 
     /// Whether any binned point (any foreign point, if `foreign_only`) lies in
     /// the hand-frame box `b` (absolute hand coordinates, boundary included).
     pub fn any_in_box(&self, b: &HandBox, foreign_only: bool) -> bool {
+        if foreign_only && self.foreign.is_empty() {
+            return false;
+        }
         let b = &self.binned_box(b);
         let Some((ix0, ix1)) = self.range(0, b.lo[0], b.hi[0]) else {
             return false;
@@ -385,4 +393,12 @@ impl HandFrameGrid {
         }
         None
     }
+}
+
+/// The whole cells in `scaled` (an offset in cells, saturating at 0 below
+/// and in `u32` above: a grid has far fewer cells); the cast through `u32` is
+/// cheaper than the saturating cast to `usize`.
+#[inline]
+fn cell_index(scaled: f64) -> usize {
+    scaled as u32 as usize
 }

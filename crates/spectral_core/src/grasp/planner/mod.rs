@@ -230,7 +230,8 @@ pub fn plan_grasps(
         width_range,
         scene: &scene,
         scene_object: &scene_object,
-        foreign: &foreign,
+        // Foreign points matter only to the check between the pads.
+        foreign: if check_foreign { &foreign } else { &[] },
         check_foreign,
         stability,
     };
@@ -364,6 +365,7 @@ struct Context<'a> {
     width_range: (f64, f64),
     scene: &'a [Vec3],
     scene_object: &'a [Option<usize>],
+    /// Per scene point whether it is foreign; empty unless `check_foreign`.
     foreign: &'a [bool],
     check_foreign: bool,
     stability: Stability,
