@@ -30,10 +30,9 @@ pub struct HandFrameGrid {
     min_z: Vec<f64>,
     max_z: Vec<f64>,
     min_z_foreign: Vec<f64>,
-    /// Scene index and cell of each kept point while rebuilding.
-    scratch_cells: Vec<u32>,
+    /// Each kept point with its scene index, and its cell, while rebuilding.
+    scratch_kept: Vec<(Vec3, u32)>,
     scratch_bins: Vec<u32>,
-    scratch_rotated: Vec<Vec3>,
 }
 
 impl HandFrameGrid {
@@ -53,9 +52,8 @@ impl HandFrameGrid {
             min_z: Vec::new(),
             max_z: Vec::new(),
             min_z_foreign: Vec::new(),
-            scratch_cells: Vec::new(),
+            scratch_kept: Vec::new(),
             scratch_bins: Vec::new(),
-            scratch_rotated: Vec::new(),
         }
     }
 
@@ -85,8 +83,10 @@ impl HandFrameGrid {
     ) {
         let (wlo, whi) = window;
         self.mirrored = false;
-        self.scratch_rotated.clear();
-        self.scratch_cells.clear();
+        // The loops work on local vectors (taken from the grid and put back),
+        // which the compiler keeps in registers.
+        let mut kept = std::mem::take(&mut self.scratch_kept);
+        kept.clear();
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for i in 0..count {
             let q = hand(i);
@@ -95,44 +95,56 @@ impl HandFrameGrid {
                 continue;
             }
             for k in 0..2 {
-                lo[k] = lo[k].min(q[k]);
-                hi[k] = hi[k].max(q[k]);
+                if q[k] < lo[k] {
+                    lo[k] = q[k];
+                }
+                if q[k] > hi[k] {
+                    hi[k] = q[k];
+                }
             }
-            self.scratch_rotated.push(q);
-            self.scratch_cells.push(i as u32);
+            kept.push((q, i as u32));
         }
-        let n = self.scratch_rotated.len();
+        let n = kept.len();
         if n == 0 {
             lo = [0.0; 2];
             hi = [0.0; 2];
         }
         self.origin = lo;
-        self.nx = self.cell_along(hi[0] - lo[0]) + 1;
-        self.ny = self.cell_along(hi[1] - lo[1]) + 1;
-        let cells = self.nx * self.ny;
-        self.start.clear();
-        self.start.resize(cells + 1, 0);
+        let (nx, ny) = (
+            self.cell_along(hi[0] - lo[0]) + 1,
+            self.cell_along(hi[1] - lo[1]) + 1,
+        );
+        (self.nx, self.ny) = (nx, ny);
+        let cells = nx * ny;
+        let mut start = std::mem::take(&mut self.start);
+        start.clear();
+        start.resize(cells + 1, 0);
         // The cell of each kept point, computed once.
-        self.scratch_bins.clear();
-        self.scratch_bins.reserve(n);
-        for q in &self.scratch_rotated {
-            let ix = self.cell_along(q[0] - lo[0]).min(self.nx - 1);
-            let iy = self.cell_along(q[1] - lo[1]).min(self.ny - 1);
-            let c = iy * self.nx + ix;
-            self.scratch_bins.push(c as u32);
-            self.start[c + 1] += 1;
+        let mut bins = std::mem::take(&mut self.scratch_bins);
+        bins.clear();
+        bins.extend(kept.iter().map(|(q, _)| {
+            let ix = self.cell_along(q[0] - lo[0]).min(nx - 1);
+            let iy = self.cell_along(q[1] - lo[1]).min(ny - 1);
+            (iy * nx + ix) as u32
+        }));
+        for &c in &bins {
+            start[c as usize + 1] += 1;
         }
         for c in 0..cells {
-            self.start[c + 1] += self.start[c];
+            start[c + 1] += start[c];
         }
-        self.points.clear();
-        self.points.resize(n, [0.0; 3]);
-        self.index.clear();
-        self.index.resize(n, 0);
-        self.min_z.clear();
-        self.min_z.resize(cells, f64::INFINITY);
-        self.max_z.clear();
-        self.max_z.resize(cells, f64::NEG_INFINITY);
+        let mut points = std::mem::take(&mut self.points);
+        points.clear();
+        points.resize(n, [0.0; 3]);
+        let mut index = std::mem::take(&mut self.index);
+        index.clear();
+        index.resize(n, 0);
+        let mut min_z = std::mem::take(&mut self.min_z);
+        min_z.clear();
+        min_z.resize(cells, f64::INFINITY);
+        let mut max_z = std::mem::take(&mut self.max_z);
+        max_z.clear();
+        max_z.resize(cells, f64::NEG_INFINITY);
         let has_foreign = !foreign.is_empty();
         self.foreign.clear();
         self.min_z_foreign.clear();
@@ -141,24 +153,34 @@ impl HandFrameGrid {
             self.min_z_foreign.resize(cells, f64::INFINITY);
         }
         // Fill each cell from its start (start[c] is advanced, then restored).
-        let kept = self.scratch_rotated.iter().zip(&self.scratch_bins);
-        for ((q, &bin), &original) in kept.zip(&self.scratch_cells) {
+        for (&(q, original), &bin) in kept.iter().zip(&bins) {
             let c = bin as usize;
-            let slot = self.start[c] as usize;
-            self.start[c] += 1;
-            self.points[slot] = *q;
-            self.index[slot] = original;
-            self.min_z[c] = self.min_z[c].min(q[2]);
-            self.max_z[c] = self.max_z[c].max(q[2]);
+            let slot = start[c] as usize;
+            start[c] += 1;
+            points[slot] = q;
+            index[slot] = original;
+            if q[2] < min_z[c] {
+                min_z[c] = q[2];
+            }
+            if q[2] > max_z[c] {
+                max_z[c] = q[2];
+            }
             if has_foreign && foreign[original as usize] {
                 self.foreign[slot] = true;
                 self.min_z_foreign[c] = self.min_z_foreign[c].min(q[2]);
             }
         }
         for c in (1..=cells).rev() {
-            self.start[c] = self.start[c - 1];
+            start[c] = start[c - 1];
         }
-        self.start[0] = 0;
+        start[0] = 0;
+        self.start = start;
+        self.points = points;
+        self.index = index;
+        self.min_z = min_z;
+        self.max_z = max_z;
+        self.scratch_kept = kept;
+        self.scratch_bins = bins;
     }
 
     /// Whether the queries are asked in the hand frame turned by pi about the
