@@ -95,12 +95,8 @@ impl HandFrameGrid {
                 continue;
             }
             for k in 0..2 {
-                if q[k] < lo[k] {
-                    lo[k] = q[k];
-                }
-                if q[k] > hi[k] {
-                    hi[k] = q[k];
-                }
+                lo[k] = smaller(lo[k], q[k]);
+                hi[k] = larger(hi[k], q[k]);
             }
             kept.push((q, i as u32));
         }
@@ -159,12 +155,8 @@ impl HandFrameGrid {
             start[c] += 1;
             points[slot] = q;
             index[slot] = original;
-            if q[2] < min_z[c] {
-                min_z[c] = q[2];
-            }
-            if q[2] > max_z[c] {
-                max_z[c] = q[2];
-            }
+            min_z[c] = smaller(min_z[c], q[2]);
+            max_z[c] = larger(max_z[c], q[2]);
             if has_foreign && foreign[original as usize] {
                 self.foreign[slot] = true;
                 self.min_z_foreign[c] = self.min_z_foreign[c].min(q[2]);
@@ -423,4 +415,25 @@ impl HandFrameGrid {
 #[inline]
 fn cell_index(scaled: f64) -> usize {
     scaled as u32 as usize
+}
+
+/// The smaller of `a` and `b` (`a` if either is NaN) as one select, without
+/// the NaN handling of `f64::min` (the values binned are finite).
+#[inline]
+fn smaller(a: f64, b: f64) -> f64 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
+/// The larger of `a` and `b`, as [`smaller`].
+#[inline]
+fn larger(a: f64, b: f64) -> f64 {
+    if b > a {
+        b
+    } else {
+        a
+    }
 }
