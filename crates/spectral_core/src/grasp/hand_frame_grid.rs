@@ -23,15 +23,16 @@ pub struct HandFrameGrid {
     /// Hand-frame points grouped by cell, with their index in the scene.
     points: Vec<Vec3>,
     index: Vec<u32>,
+    /// Per point whether it is foreign, and per cell the nearest foreign z
+    /// (both empty when the scene has no foreign points).
     foreign: Vec<bool>,
     start: Vec<u32>,
     min_z: Vec<f64>,
     max_z: Vec<f64>,
     min_z_foreign: Vec<f64>,
-    /// Scene index and cell of each kept point while rebuilding.
-    scratch_cells: Vec<u32>,
+    /// Each kept point with its scene index, and its cell, while rebuilding.
+    scratch_kept: Vec<(Vec3, u32)>,
     scratch_bins: Vec<u32>,
-    scratch_rotated: Vec<Vec3>,
 }
 
 impl HandFrameGrid {
@@ -51,9 +52,8 @@ impl HandFrameGrid {
             min_z: Vec::new(),
             max_z: Vec::new(),
             min_z_foreign: Vec::new(),
-            scratch_cells: Vec::new(),
+            scratch_kept: Vec::new(),
             scratch_bins: Vec::new(),
-            scratch_rotated: Vec::new(),
         }
     }
 
@@ -83,8 +83,10 @@ impl HandFrameGrid {
     ) {
         let (wlo, whi) = window;
         self.mirrored = false;
-        self.scratch_rotated.clear();
-        self.scratch_cells.clear();
+        // The loops work on local vectors (taken from the grid and put back),
+        // which the compiler keeps in registers.
+        let mut kept = std::mem::take(&mut self.scratch_kept);
+        kept.clear();
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for i in 0..count {
             let q = hand(i);
@@ -93,67 +95,84 @@ impl HandFrameGrid {
                 continue;
             }
             for k in 0..2 {
-                lo[k] = lo[k].min(q[k]);
-                hi[k] = hi[k].max(q[k]);
+                lo[k] = smaller(lo[k], q[k]);
+                hi[k] = larger(hi[k], q[k]);
             }
-            self.scratch_rotated.push(q);
-            self.scratch_cells.push(i as u32);
+            kept.push((q, i as u32));
         }
-        let n = self.scratch_rotated.len();
+        let n = kept.len();
         if n == 0 {
             lo = [0.0; 2];
             hi = [0.0; 2];
         }
         self.origin = lo;
-        self.nx = self.cell_along(hi[0] - lo[0]) + 1;
-        self.ny = self.cell_along(hi[1] - lo[1]) + 1;
-        let cells = self.nx * self.ny;
-        self.start.clear();
-        self.start.resize(cells + 1, 0);
+        let (nx, ny) = (
+            self.cell_along(hi[0] - lo[0]) + 1,
+            self.cell_along(hi[1] - lo[1]) + 1,
+        );
+        (self.nx, self.ny) = (nx, ny);
+        let cells = nx * ny;
+        let mut start = std::mem::take(&mut self.start);
+        start.clear();
+        start.resize(cells + 1, 0);
         // The cell of each kept point, computed once.
-        self.scratch_bins.clear();
-        for q in &self.scratch_rotated {
-            let ix = self.cell_along(q[0] - lo[0]).min(self.nx - 1);
-            let iy = self.cell_along(q[1] - lo[1]).min(self.ny - 1);
-            let c = iy * self.nx + ix;
-            self.scratch_bins.push(c as u32);
-            self.start[c + 1] += 1;
+        let mut bins = std::mem::take(&mut self.scratch_bins);
+        bins.clear();
+        bins.extend(kept.iter().map(|(q, _)| {
+            let ix = self.cell_along(q[0] - lo[0]).min(nx - 1);
+            let iy = self.cell_along(q[1] - lo[1]).min(ny - 1);
+            (iy * nx + ix) as u32
+        }));
+        for &c in &bins {
+            start[c as usize + 1] += 1;
         }
         for c in 0..cells {
-            self.start[c + 1] += self.start[c];
+            start[c + 1] += start[c];
         }
-        self.points.clear();
-        self.points.resize(n, [0.0; 3]);
-        self.index.clear();
-        self.index.resize(n, 0);
+        let mut points = std::mem::take(&mut self.points);
+        points.clear();
+        points.resize(n, [0.0; 3]);
+        let mut index = std::mem::take(&mut self.index);
+        index.clear();
+        index.resize(n, 0);
+        let mut min_z = std::mem::take(&mut self.min_z);
+        min_z.clear();
+        min_z.resize(cells, f64::INFINITY);
+        let mut max_z = std::mem::take(&mut self.max_z);
+        max_z.clear();
+        max_z.resize(cells, f64::NEG_INFINITY);
+        let has_foreign = !foreign.is_empty();
         self.foreign.clear();
-        self.foreign.resize(n, false);
-        self.min_z.clear();
-        self.min_z.resize(cells, f64::INFINITY);
-        self.max_z.clear();
-        self.max_z.resize(cells, f64::NEG_INFINITY);
         self.min_z_foreign.clear();
-        self.min_z_foreign.resize(cells, f64::INFINITY);
+        if has_foreign {
+            self.foreign.resize(n, false);
+            self.min_z_foreign.resize(cells, f64::INFINITY);
+        }
         // Fill each cell from its start (start[c] is advanced, then restored).
-        for (k, q) in self.scratch_rotated.iter().enumerate() {
-            let c = self.scratch_bins[k] as usize;
-            let slot = self.start[c] as usize;
-            self.start[c] += 1;
-            let original = self.scratch_cells[k];
-            self.points[slot] = *q;
-            self.index[slot] = original;
-            let is_foreign = foreign.get(original as usize).copied().unwrap_or(false);
-            self.foreign[slot] = is_foreign;
-            self.min_z[c] = self.min_z[c].min(q[2]);
-            self.max_z[c] = self.max_z[c].max(q[2]);
-            if is_foreign {
+        for (&(q, original), &bin) in kept.iter().zip(&bins) {
+            let c = bin as usize;
+            let slot = start[c] as usize;
+            start[c] += 1;
+            points[slot] = q;
+            index[slot] = original;
+            min_z[c] = smaller(min_z[c], q[2]);
+            max_z[c] = larger(max_z[c], q[2]);
+            if has_foreign && foreign[original as usize] {
+                self.foreign[slot] = true;
                 self.min_z_foreign[c] = self.min_z_foreign[c].min(q[2]);
             }
         }
         for c in (1..=cells).rev() {
-            self.start[c] = self.start[c - 1];
+            start[c] = start[c - 1];
         }
-        self.start[0] = 0;
+        start[0] = 0;
+        self.start = start;
+        self.points = points;
+        self.index = index;
+        self.min_z = min_z;
+        self.max_z = max_z;
+        self.scratch_kept = kept;
+        self.scratch_bins = bins;
     }
 
     /// Whether the queries are asked in the hand frame turned by pi about the
@@ -190,7 +209,7 @@ impl HandFrameGrid {
     /// (`offset >= 0`); the one formula for binning and for queries.
     #[inline]
     fn cell_along(&self, offset: f64) -> usize {
-        (offset * self.inverse_cell) as usize
+        cell_index(offset * self.inverse_cell)
     }
 
     /// A window that keeps every point ([`HandFrameGrid::rebuild`]).
@@ -207,12 +226,15 @@ impl HandFrameGrid {
         if b < 0.0 || a >= count as f64 || count == 0 {
             return None;
         }
-        Some((a.max(0.0) as usize, (b as usize).min(count - 1)))
+        Some((cell_index(a.max(0.0)), cell_index(b).min(count - 1)))
     }
 
     /// Whether any binned point (any foreign point, if `foreign_only`) lies in
     /// the hand-frame box `b` (absolute hand coordinates, boundary included).
     pub fn any_in_box(&self, b: &HandBox, foreign_only: bool) -> bool {
+        if foreign_only && self.foreign.is_empty() {
+            return false;
+        }
         let b = &self.binned_box(b);
         let Some((ix0, ix1)) = self.range(0, b.lo[0], b.hi[0]) else {
             return false;
@@ -384,5 +406,34 @@ impl HandFrameGrid {
             return Some(Part::ForeignBetweenPads);
         }
         None
+    }
+}
+
+/// The whole cells in `scaled` (an offset in cells, saturating at 0 below
+/// and in `u32` above: a grid has far fewer cells); the cast through `u32` is
+/// cheaper than the saturating cast to `usize`.
+#[inline]
+fn cell_index(scaled: f64) -> usize {
+    scaled as u32 as usize
+}
+
+/// The smaller of `a` and `b` (`a` if either is NaN) as one select, without
+/// the NaN handling of `f64::min` (the values binned are finite).
+#[inline]
+fn smaller(a: f64, b: f64) -> f64 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
+/// The larger of `a` and `b`, as [`smaller`].
+#[inline]
+fn larger(a: f64, b: f64) -> f64 {
+    if b > a {
+        b
+    } else {
+        a
     }
 }
