@@ -101,6 +101,16 @@ def test_an_absent_object_is_reported_absent(objects, heap_scan) -> None:  # typ
     assert result.warning and "not found" in result.warning
 
 
+def test_a_smaller_box_is_not_taken_for_part_of_a_bigger_one(objects) -> None:  # type: ignore[no-untyped-def]
+    # A sugar box laid in a corner of a cracker box has every visible point
+    # explained; the cracker box's faces going on past its edges give it away.
+    scene = reference_cloud(objects["cracker_box"], 20000, seed=1)
+    estimator = st.PoseEstimator(reference_cloud(objects["sugar_box"], 20000))
+    result = estimator.estimate(scene)
+    assert not result.found
+    assert result.best.overhang > 0.005
+
+
 def test_one_camera_view_of_an_isolated_object(objects) -> None:  # type: ignore[no-untyped-def]
     heap = Heap.generate(objects, names=["cracker_box"], seed=2)
     scan = scan_heap(heap.cell, ScanSettings(views=1), seed=2)

@@ -137,11 +137,18 @@ impl KdTree {
     /// finds nothing.
     pub fn within_radius(&self, query: [f64; 3], radius: f64) -> Vec<Neighbour> {
         let mut out = Vec::new();
-        if radius >= 0.0 {
-            self.radius_in(0, &query, radius * radius, &mut out);
-        }
+        self.within_radius_unordered(query, radius, &mut out);
         out.sort_by(|a, b| a.dist_sq.total_cmp(&b.dist_sq).then(a.index.cmp(&b.index)));
         out
+    }
+
+    /// As [`KdTree::within_radius`], in the tree's order (no sort), into `out`
+    /// (cleared first): for callers that visit every neighbour anyway.
+    pub fn within_radius_unordered(&self, query: [f64; 3], radius: f64, out: &mut Vec<Neighbour>) {
+        out.clear();
+        if radius >= 0.0 {
+            self.radius_in(0, &query, radius * radius, out);
+        }
     }
 
     fn nearest_in(&self, node: usize, q: &[f64; 3], best: &mut Neighbour) {

@@ -168,11 +168,18 @@ pub fn surface_overhang(
             let centre = add(apply(rotation, model.centre), *translation);
             let inverse = transpose(rotation);
             let mut counts = Overhang::default();
-            for nb in scene.tree().within_radius(centre, reach) {
+            let mut near = Vec::new();
+            scene
+                .tree()
+                .within_radius_unordered(centre, reach, &mut near);
+            for nb in near {
                 // Into the model frame: the rotation's transpose undoes it.
                 let q = apply(&inverse, sub(scene.points()[nb.index], *translation));
                 let n = apply(&inverse, scene.normals()[nb.index]);
-                let nearest = model.tree.nearest(q);
+                // Bounded: most points of the ball are far from the surface.
+                let Some(nearest) = model.tree.nearest_within(q, test.band.1) else {
+                    continue;
+                };
                 let distance = nearest.dist_sq.sqrt();
                 let (m, n_model) = (model.points[nearest.index], model.normals[nearest.index]);
                 if dot(n, n_model) <= test.normal_cos {

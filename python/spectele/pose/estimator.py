@@ -9,15 +9,19 @@ paper's section "Object 3D pose estimation"), refined and scored.
    peak height delta_max (eqs. cross_power_spectrum, optimal_transform). This
    runs coarse, over all candidates in parallel, in the Rust core.
 3. Beyond the paper: delta_max alone often ranks the right pose below wrong
-   ones in clutter, so every candidate is also given a quick fitness (the share
-   of the model's camera-facing points with a scene point within a search voxel
-   at the raw pose, in one parallel call), and delta_max times its square picks
-   the candidates to refine by point-to-plane ICP against the scene.
+   ones in clutter, so every candidate is also given a quick fitness (the
+   share of the model points the cameras could see, as in step 4, with a scene
+   point within a search voxel at the raw pose, in one parallel call), and
+   delta_max times its square picks the candidates to refine by point-to-plane
+   ICP against the scene.
 4. Each refined pose is scored by the share of the model's visible points
    (facing a camera, not hidden by the model itself or by a nearer scene
    surface in the cameras' depth maps; see ``spectral_core::visibility``) that
    the scene explains: a scene point within
-   ``EXPLAINED_DISTANCE`` with an agreeing normal. The score decides presence.
+   ``EXPLAINED_DISTANCE`` with an agreeing normal. The share is lowered where
+   the scene's surface goes on past the model's edge (the model laid on a
+   face of a bigger object; see ``spectral_core::pose_overhang``). The score
+   decides presence.
 """
 
 from __future__ import annotations
@@ -57,6 +61,9 @@ SEARCH_VOXELS_ACROSS = 5
 REGION_BANDWIDTH = 16
 #: Translation peaks kept per rotation are at least this many search voxels apart.
 TRANSLATION_PEAK_GAP = 3
+#: Normals agree at the raw poses of the quick fitness within this cosine
+#: (a raw pose is a search voxel and a few degrees off).
+QUICK_NORMAL_COS = 0.5
 #: Of the candidates refined, this many are the best by quick fitness alone.
 QUICK_ONLY_REFINEMENTS = 2
 #: ICP iterations on every refined candidate (coarse model points), and on the
@@ -65,6 +72,18 @@ COARSE_ICP_ITERATIONS = 8
 FINE_ICP_ITERATIONS = 20
 FINE_REFINEMENTS = 3
 LENIENT_FACTOR = 1.5
+#: Scene surface overhangs the posed model when it lies this far (m) past the
+#: nearest model point (beyond the model's sampling gaps), within
+#: OVERHANG_PLANE_TOLERANCE of its tangent plane, normals within OVERHANG_NORMAL_COS.
+OVERHANG_BAND = (0.005, 0.015)
+OVERHANG_PLANE_TOLERANCE = 0.0025
+OVERHANG_NORMAL_COS = 0.9
+#: Overhanging scene points per explained one that right poses reach (noise,
+#: neighbours flush with a face), and how much of the score each unit beyond it
+#: takes: chosen on the simulated heaps of benches/pose_accuracy.py, where right
+#: poses stay under 0.002 and a model laid on a bigger object reaches 0.005-0.05.
+OVERHANG_ALLOWANCE = 0.002
+OVERHANG_WEIGHT = 40.0
 #: Weight of the explained share of the whole model in the ranking (not in the
 #: score): enough to break ties, too small to outvote the visible evidence.
 TIE_BREAK_WEIGHT = 0.05
@@ -84,6 +103,9 @@ class PoseCandidate:
     """Point-to-plane ICP residual of the refined pose (m)."""
     explained_share: float = 0.0
     """Share of all the model's points that the scene explains, seen or not."""
+    overhang: float = 0.0
+    """Scene points going on past the model's edge per scene point it explains
+    (see ``OVERHANG_BAND``); beyond ``OVERHANG_ALLOWANCE`` it lowers ``score``."""
 
     @property
     def rank_key(self) -> float:
@@ -205,6 +227,7 @@ class PoseEstimator:
         self._search_points, self._search_normals = search_points, search_normals
         self._fine_points, self._fine_normals = fine_points, fine_normals
         self._coarse_points, self._coarse_normals = coarse_points, coarse_normals
+        self._surface = _core.ModelSurface(model.points, model.normals)
         centre = model.points.mean(axis=0)
         self.radius = float(np.linalg.norm(model.points - centre, axis=1).max())
 
@@ -276,16 +299,39 @@ class PoseEstimator:
         seconds["translations"] = time.perf_counter() - start
 
         start = time.perf_counter()
-        # The quick fitness runs against the scene at the search resolution: the
-        # same evidence, a tenth of the points.
+        ranges = np.linalg.norm(scene.points[:, None, :] - cameras[None], axis=2).min(axis=1)
+        maps = _core.DepthMaps(
+            scene.points,
+            views,
+            1.5 * self.voxel_size / float(np.median(ranges)),
+            self._tan_half_fov,
+            self.stereo_baseline,
+        )
+        # The quick fitness is the score at the raw pose, against the scene at
+        # the search resolution: the same evidence, a tenth of the points. It
+        # judges only what the cameras could see: in a heap, neighbours hide
+        # half of the right pose's facing surface, none of a wrong pose laid on
+        # a bare face.
         coarse_scene, coarse_normals, _ = voxel_downsample(
             scene.points, self.search_voxel, normals=scene.normals
         )
         assert coarse_normals is not None
         # Without known cameras every side of the model may have been seen.
-        around = cameras if viewpoints is not None else self._all_around(scene)
-        quick = _core.SceneIndex(coarse_scene, coarse_normals).fitness_batch(
-            self._search_points, self._search_normals, placed, around, self.search_voxel, 0.5
+        quick_maps = maps
+        if viewpoints is None:
+            around = self._all_around(scene)
+            reach = float(np.linalg.norm(around[0] - scene.points.mean(axis=0)))
+            quick_maps = _core.DepthMaps(
+                scene.points, around, 1.5 * self.voxel_size / reach, self._tan_half_fov, 0.0
+            )
+        quick, _ = _core.SceneIndex(coarse_scene, coarse_normals).scores(
+            self._search_points,
+            self._search_normals,
+            placed,
+            quick_maps,
+            self.search_voxel,
+            QUICK_NORMAL_COS,
+            2.0 * self.search_voxel,
         )
         by_both = np.argsort(-(quick * quick * deltas), kind="stable")
         # The best few by fitness alone join in: delta_max favours clutter that
@@ -298,14 +344,6 @@ class PoseEstimator:
 
         start = time.perf_counter()
         index = _core.SceneIndex(scene.points, scene.normals)
-        ranges = np.linalg.norm(scene.points[:, None, :] - cameras[None], axis=2).min(axis=1)
-        maps = _core.DepthMaps(
-            scene.points,
-            views,
-            1.5 * self.voxel_size / float(np.median(ranges)),
-            self._tan_half_fov,
-            self.stereo_baseline,
-        )
         coarse = self._coarse_points, self._coarse_normals
         fine = self._fine_points, self._fine_normals
         tolerance = 2.0 * self.voxel_size
@@ -324,9 +362,24 @@ class PoseEstimator:
             *fine, T[:FINE_REFINEMENTS], FINE_ICP_ITERATIONS, 2.0 * self.voxel_size, True
         )
         score, share = index.scores(*fine, T, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance)
+        overhanging, explained = self._surface.overhang(
+            index,
+            T,
+            EXPLAINED_DISTANCE,
+            OVERHANG_BAND,
+            OVERHANG_PLANE_TOLERANCE,
+            OVERHANG_NORMAL_COS,
+        )
+        overhang = overhanging / np.maximum(explained, 1)
+        score = score * np.clip(1.0 - OVERHANG_WEIGHT * (overhang - OVERHANG_ALLOWANCE), 0.0, 1.0)
         candidates = [
             PoseCandidate(
-                T[i].copy(), float(score[i]), float(deltas[k]), float(rmse[i]), float(share[i])
+                T[i].copy(),
+                float(score[i]),
+                float(deltas[k]),
+                float(rmse[i]),
+                float(share[i]),
+                float(overhang[i]),
             )
             for i, k in enumerate(kept)
         ]
