@@ -79,6 +79,31 @@ class DepthCameraModel:
         return sigma
 
 
+def camera_optics(
+    field_of_view_deg: tuple[float, float] | None = None, stereo_baseline: float | None = None
+) -> tuple[tuple[float, float], float]:
+    """The tangents of half the (horizontal, vertical) field of view and the
+    stereo baseline (m; 0: one view) of the cameras a scan was taken with, as
+    the visibility models take them; each defaults to the cell's depth camera."""
+    camera = DepthCameraModel()
+    if field_of_view_deg is None:
+        field_of_view_deg = camera.fov_x_deg, camera.fov_y_deg
+    fov = np.radians(np.asarray(field_of_view_deg, dtype=np.float64))
+    if fov.shape != (2,) or not (
+        np.isfinite(fov).all() and (0 < fov).all() and (fov < np.pi).all()
+    ):
+        raise OutOfRangeError(
+            "field_of_view_deg must be (horizontal, vertical) angles in (0, 180) degrees, "
+            f"got {field_of_view_deg}"
+        )
+    baseline = camera.baseline if stereo_baseline is None else stereo_baseline
+    if not (np.isfinite(baseline) and baseline >= 0):
+        raise OutOfRangeError(
+            f"stereo_baseline must be a length >= 0 (m; 0: single view), got {stereo_baseline}"
+        )
+    return (float(np.tan(fov[0] / 2)), float(np.tan(fov[1] / 2))), float(baseline)
+
+
 @dataclass(frozen=True)
 class DepthFrame:
     """What one capture saw: points in the world frame and the geom each came from."""

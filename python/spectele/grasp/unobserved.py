@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from .. import _core
 from .._validate import real_array
-from ..acquisition.depth_camera import DepthCameraModel
+from ..acquisition.depth_camera import camera_optics
 from ..errors import EmptyInputError, OutOfRangeError, ShapeError
 from ..point_cloud import PointCloud
 from .gripper import ParallelJawGripper
@@ -129,18 +129,9 @@ def unobserved_space(
     if table_height is not None and not np.isfinite(table_height):
         raise OutOfRangeError(f"table_height must be finite or None, got {table_height}")
     g = gripper if gripper is not None else ParallelJawGripper.pg70()
-    camera = DepthCameraModel()
-    fov = np.radians(field_of_view_deg or (camera.fov_x_deg, camera.fov_y_deg))
-    fov_ok = fov.shape == (2,) and bool(np.isfinite(fov).all() and (fov > 0).all())
-    if not (fov_ok and (fov < np.pi).all()):
-        raise OutOfRangeError(
-            "field_of_view_deg must be (horizontal, vertical) angles in (0, 180) degrees, "
-            f"got {field_of_view_deg}"
-        )
-    baseline = camera.baseline if stereo_baseline is None else float(stereo_baseline)
+    tan_half_fov, baseline = camera_optics(field_of_view_deg, stereo_baseline)
     ranges = np.linalg.norm(scene.points[:, None, :] - cameras[None, :, :3, 3], axis=2).min(axis=1)
     pixel = 1.5 * point_spacing / float(np.median(ranges))
-    tan_half_fov = (float(np.tan(fov[0] / 2)), float(np.tan(fov[1] / 2)))
     maps = _core.DepthMaps(scene.points, cameras, pixel, tan_half_fov, baseline)
     others = None
     if target is not None and target_shadow > 0:

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _core
-from ..acquisition.depth_camera import DepthCameraModel
+from ..acquisition.depth_camera import camera_optics
 from ..cloud_ops import voxel_downsample
 from ..errors import EmptyInputError, NonFiniteError, OutOfRangeError, ShapeError
 from ..point_cloud import PointCloud
@@ -190,25 +190,7 @@ class PoseEstimator:
         if region_rotations < 0:
             raise OutOfRangeError(f"region_rotations must be >= 0, got {region_rotations}")
         self.region_rotations = region_rotations
-        camera = DepthCameraModel()
-        if field_of_view_deg is None:
-            field_of_view_deg = camera.fov_x_deg, camera.fov_y_deg
-        if stereo_baseline is None:
-            stereo_baseline = camera.baseline
-        if not (np.isfinite(stereo_baseline) and stereo_baseline >= 0):
-            raise OutOfRangeError(
-                f"stereo_baseline must be a length >= 0 (m; 0: single view), got {stereo_baseline}"
-            )
-        self.stereo_baseline = float(stereo_baseline)
-        fov = np.radians(np.asarray(field_of_view_deg, dtype=np.float64))
-        if fov.shape != (2,) or not (
-            np.isfinite(fov).all() and (0 < fov).all() and (fov < np.pi).all()
-        ):
-            raise OutOfRangeError(
-                "field_of_view_deg must be (horizontal, vertical) angles in (0, 180) degrees, "
-                f"got {field_of_view_deg}"
-            )
-        self._tan_half_fov = (float(np.tan(fov[0] / 2)), float(np.tan(fov[1] / 2)))
+        self._tan_half_fov, self.stereo_baseline = camera_optics(field_of_view_deg, stereo_baseline)
         self.presence_threshold = presence_threshold
         self._g_lm = sh_coefficients(egi(model.normals, bandwidth))
         self.region_bandwidth = min(bandwidth, REGION_BANDWIDTH)
