@@ -8,6 +8,17 @@ use rand_chacha::ChaCha8Rng;
 use spectral_core::grasp::grasp_collision::{check_grasp, CollisionModel, TablePlane};
 use spectral_core::grasp::{plan_grasps, plan_grasps_among, GraspOptions, ParallelJawGripper};
 
+/// The points of a cloud resting on the table at z = 0 that a scan could see
+/// (more than 3 mm above it), with their normals.
+fn above_table(cloud: (Vec<[f64; 3]>, Vec<[f64; 3]>)) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    cloud
+        .0
+        .into_iter()
+        .zip(cloud.1)
+        .filter(|(p, _)| p[2] > 0.003)
+        .unzip()
+}
+
 /// Points spread uniformly over the surface of an axis-aligned box centred at
 /// `centre`, with outward normals.
 fn box_surface(
@@ -165,12 +176,12 @@ fn a_long_bar_on_the_table_is_grasped_from_above_near_its_middle() {
     // 0.24 long, 0.03 square section, lying along x on the table: every
     // cross-section has the same surface, only the lever arm of the weight
     // and the approach tell the grasps apart.
-    let (points, normals) = box_surface([0.12, 0.015, 0.015], [0.0, 0.0, 0.015], 8000, 4);
-    let keep: Vec<usize> = (0..points.len())
-        .filter(|&i| points[i][2] > 0.003)
-        .collect();
-    let points: Vec<[f64; 3]> = keep.iter().map(|&i| points[i]).collect();
-    let normals: Vec<[f64; 3]> = keep.iter().map(|&i| normals[i]).collect();
+    let (points, normals) = above_table(box_surface(
+        [0.12, 0.015, 0.015],
+        [0.0, 0.0, 0.015],
+        8000,
+        4,
+    ));
     let options = GraspOptions {
         table: Some(TablePlane::new([0.0, 0.0, 1.0], 0.0).unwrap()),
         ..Default::default()
@@ -270,12 +281,8 @@ fn obstacle_points_block_the_hand_and_are_never_contacts() {
 fn an_object_nearly_as_wide_as_the_opening_is_grasped_with_the_least_margin() {
     // 64 mm across x, 100 mm across y, standing on the table: only x fits the
     // 70 mm opening, with 3 mm on each side (less than the 10 mm pre-grasp margin).
-    let (points, normals) = box_surface([0.032, 0.05, 0.05], [0.0, 0.0, 0.05], 8000, 6);
-    let keep: Vec<usize> = (0..points.len())
-        .filter(|&i| points[i][2] > 0.003)
-        .collect();
-    let points: Vec<[f64; 3]> = keep.iter().map(|&i| points[i]).collect();
-    let normals: Vec<[f64; 3]> = keep.iter().map(|&i| normals[i]).collect();
+    let (points, normals) =
+        above_table(box_surface([0.032, 0.05, 0.05], [0.0, 0.0, 0.05], 8000, 6));
     let gripper = ParallelJawGripper::pg70();
     let options = GraspOptions {
         table: Some(TablePlane::new([0.0, 0.0, 1.0], 0.0).unwrap()),
