@@ -104,6 +104,15 @@ def camera_optics(
     return (float(np.tan(fov[0] / 2)), float(np.tan(fov[1] / 2))), float(baseline)
 
 
+def depth_map_pixel(points: FloatArray, camera_positions: FloatArray, spacing: float) -> float:
+    """The angle (rad) of a depth-map pixel 1.5 ``spacing`` wide at the scene's
+    median range from the nearest camera: fine enough to resolve a scan of
+    that point spacing, coarse enough that the gaps between its points do not
+    read as holes."""
+    ranges = np.linalg.norm(points[:, None, :] - camera_positions[None], axis=2).min(axis=1)
+    return 1.5 * spacing / float(np.median(ranges))
+
+
 @dataclass(frozen=True)
 class DepthFrame:
     """What one capture saw: points in the world frame and the geom each came from."""

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from .. import _core
 from .._validate import real_array
-from ..acquisition.depth_camera import camera_optics
+from ..acquisition.depth_camera import camera_optics, depth_map_pixel
 from ..errors import EmptyInputError, OutOfRangeError, ShapeError
 from ..point_cloud import PointCloud
 from .gripper import ParallelJawGripper
@@ -130,8 +130,7 @@ def unobserved_space(
         raise OutOfRangeError(f"table_height must be finite or None, got {table_height}")
     g = gripper if gripper is not None else ParallelJawGripper.pg70()
     tan_half_fov, baseline = camera_optics(field_of_view_deg, stereo_baseline)
-    ranges = np.linalg.norm(scene.points[:, None, :] - cameras[None, :, :3, 3], axis=2).min(axis=1)
-    pixel = 1.5 * point_spacing / float(np.median(ranges))
+    pixel = depth_map_pixel(scene.points, cameras[:, :3, 3], point_spacing)
     maps = _core.DepthMaps(scene.points, cameras, pixel, tan_half_fov, baseline)
     others = None
     if target is not None and target_shadow > 0:

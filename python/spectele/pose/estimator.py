@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _core
-from ..acquisition.depth_camera import camera_optics
+from ..acquisition.depth_camera import camera_optics, depth_map_pixel
 from ..cloud_ops import voxel_downsample
 from ..errors import EmptyInputError, NonFiniteError, OutOfRangeError, ShapeError
 from ..point_cloud import PointCloud
@@ -251,8 +251,13 @@ class PoseEstimator:
         seconds["rotations"] = time.perf_counter() - start
 
         start = time.perf_counter()
-        search_points, _, _ = voxel_downsample(scene.points, self.search_voxel)
-        search = _core.TranslationSearch(search_points, self.search_voxel, self.radius)
+        # The scene at the search resolution: the translation search's grid and
+        # the quick fitness's evidence (a tenth of the points).
+        coarse_scene, coarse_normals, _ = voxel_downsample(
+            scene.points, self.search_voxel, normals=scene.normals
+        )
+        assert coarse_normals is not None
+        search = _core.TranslationSearch(coarse_scene, self.search_voxel, self.radius)
         which, translations, deltas = search.place_peaks(
             self._search_points, peaks.rotations, self.translation_peaks, TRANSLATION_PEAK_GAP
         )
@@ -281,31 +286,23 @@ class PoseEstimator:
         seconds["translations"] = time.perf_counter() - start
 
         start = time.perf_counter()
-        ranges = np.linalg.norm(scene.points[:, None, :] - cameras[None], axis=2).min(axis=1)
         maps = _core.DepthMaps(
             scene.points,
             views,
-            1.5 * self.voxel_size / float(np.median(ranges)),
+            depth_map_pixel(scene.points, cameras, self.voxel_size),
             self._tan_half_fov,
             self.stereo_baseline,
         )
         # The quick fitness is the score at the raw pose, against the scene at
-        # the search resolution: the same evidence, a tenth of the points. It
-        # judges only what the cameras could see: in a heap, neighbours hide
-        # half of the right pose's facing surface, none of a wrong pose laid on
-        # a bare face.
-        coarse_scene, coarse_normals, _ = voxel_downsample(
-            scene.points, self.search_voxel, normals=scene.normals
-        )
-        assert coarse_normals is not None
+        # the search resolution. It judges only what the cameras could see: in
+        # a heap, neighbours hide half of the right pose's facing surface, none
+        # of a wrong pose laid on a bare face.
         # Without known cameras every side of the model may have been seen.
         quick_maps = maps
         if viewpoints is None:
             around = self._all_around(scene)
-            reach = float(np.linalg.norm(around[0] - scene.points.mean(axis=0)))
-            quick_maps = _core.DepthMaps(
-                scene.points, around, 1.5 * self.voxel_size / reach, self._tan_half_fov, 0.0
-            )
+            pixel = depth_map_pixel(scene.points, around, self.voxel_size)
+            quick_maps = _core.DepthMaps(scene.points, around, pixel, self._tan_half_fov, 0.0)
         quick, _ = _core.SceneIndex(coarse_scene, coarse_normals).scores(
             self._search_points,
             self._search_normals,
