@@ -13,7 +13,9 @@ object's diameter; geodesic rotation error (large for symmetric objects even whe
 ADD-S succeeds) and translation error of the successes; "not found" on a present
 object is a false not-found, on the absent object a correct detection. Targets:
 success >= 95% with 4 views (>= 90% with 1), absent detection >= 95%, false
-not-found <= 3%, median time per object <= 0.5 s. With ``--baseline`` Open3D FPFH +
+not-found <= 3%, median time per object <= 0.5 s. Success is also shown for the
+present objects with at least 10% of their surface scanned (the rest lie buried
+under their neighbours; they still count in the targets). With ``--baseline`` Open3D FPFH +
 RANSAC + ICP (``benches/open3d_baseline.py``; ``pip install open3d``) runs on the
 same present objects, and the verdict is whether spectele has better success at a
 third of the baseline's time or less.
@@ -69,6 +71,10 @@ TOP_K = 5
 ADD_S_FRACTION = 0.1
 #: Scene points within this distance of the true-posed model count as seeing it (m).
 VISIBLE_DISTANCE = 0.003
+#: A present object with less than this share of its model points seen (a scene
+#: point within VISIBLE_DISTANCE) is all but buried: counted in every target,
+#: and also reported apart, since no estimator can place what was not scanned.
+BURIED_SHARE = 0.1
 QUICK_HEAPS = 3
 
 TARGET_SUCCESS_MULTI = 0.95  # 4 views
@@ -289,6 +295,7 @@ class Trial:
     error: str | None = None
     diameter_mm: float = 0.0
     visible_points: int | None = None
+    visible_share: float | None = None
     add_s_mm: float | None = None
     success: bool = False
     rot_err_deg: float | None = None
@@ -359,8 +366,12 @@ def run_trial(
     if T_true is None:
         return trial
     limit = ADD_S_FRACTION * models.diameters[name]
-    seen = nearest_distances(scene.cloud.points, transform(T_true, model.points))
+    posed = transform(T_true, model.points)
+    seen = nearest_distances(scene.cloud.points, posed)
     trial.visible_points = int(np.count_nonzero(seen < VISIBLE_DISTANCE))
+    trial.visible_share = float(
+        np.mean(nearest_distances(posed, scene.cloud.points) < VISIBLE_DISTANCE)
+    )
     if best is not None:
         T_est = np.asarray(best.T_scene_model, dtype=np.float64)
         error = add_s(model.points, T_est, T_true)
@@ -413,11 +424,14 @@ def _pct(value: float | None) -> str:
 def summarize(trials: Sequence[Trial]) -> dict[str, Any]:
     present = [t for t in trials if t.present]
     absent = [t for t in trials if not t.present]
+    scanned = [t for t in present if (t.visible_share or 0.0) >= BURIED_SHARE]
     times = [t.seconds for t in trials]
     summary: dict[str, Any] = {
         "present_trials": len(present),
         "absent_trials": len(absent),
         "success": _rate(sum(t.success for t in present), len(present)),
+        "buried_trials": len(present) - len(scanned),
+        "success_scanned": _rate(sum(t.success for t in scanned), len(scanned)),
         "absent_detection": _rate(sum(not t.found for t in absent), len(absent)),
         "false_not_found": _rate(sum(not t.found for t in present), len(present)),
         "errors": sum(t.error is not None for t in trials),
@@ -492,6 +506,14 @@ def print_targets(summary: Mapping[str, Any], views: int) -> None:
         _pct(s).strip(),
         f">= {success_target:.0%} ({which})",
         None if s is None else s >= success_target,
+    )
+    buried = summary["buried_trials"]
+    row(
+        f"  of these, the {summary['present_trials'] - buried} not buried",
+        _pct(summary["success_scanned"]).strip(),
+        f"({buried} with < {BURIED_SHARE:.0%} of the surface scanned)",
+        None,
+        "info",
     )
     row(
         f"absent detection ({summary['absent_trials']})",
