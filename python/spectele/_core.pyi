@@ -167,8 +167,9 @@ class ModelSurface:
         band: tuple[float, float],
         plane_tolerance: float,
         normal_cos: float,
-    ) -> tuple[NDArray[np.uint64], NDArray[np.uint64]]:
-        """Per pose: scene points going on past the model's edge, and those it explains."""
+    ) -> tuple[NDArray[np.uint64], NDArray[np.uint64], _F64]:
+        """Per pose: scene points going on past the model's edge, those it
+        explains, and the mean offset (K, 3) of the former past the edge."""
     def __len__(self) -> int: ...
 
 # The haptic loop (crates/spectele_py/src/haptic.rs).

@@ -1,7 +1,7 @@
 //! Binding of the overhang test: reverse evidence against a pose (scene
 //! surface going on past the posed model's edge).
 
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2, PyReadonlyArray3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 use spectral_core::pose_overhang::{
     surface_overhang, ModelSurface as CoreModelSurface, OverhangTest,
@@ -11,8 +11,13 @@ use crate::convert::triples;
 use crate::errors::run_released;
 use crate::pose::{matrix4_list, SceneIndex};
 
-/// (overhanging (K,), explained (K,)) scene point counts of K poses.
-type Counts<'py> = (Bound<'py, PyArray1<u64>>, Bound<'py, PyArray1<u64>>);
+/// (overhanging (K,), explained (K,)) scene point counts of K poses, and the
+/// mean reach (K, 3) of the overhanging points past the model's edge.
+type Counts<'py> = (
+    Bound<'py, PyArray1<u64>>,
+    Bound<'py, PyArray1<u64>>,
+    Bound<'py, PyArray2<f64>>,
+);
 
 /// A model's surface indexed once in its own frame.
 #[pyclass(name = "ModelSurface", module = "spectele._core", frozen)]
@@ -38,7 +43,8 @@ impl ModelSurface {
     /// that go on past the model's edge (at a distance in `band` from the
     /// nearest model point, within `plane_tolerance` of its tangent plane,
     /// normal cosine above `normal_cos`) and those the model explains (within
-    /// `explained_distance`, agreeing normal).
+    /// `explained_distance`, agreeing normal); and the mean offset (scene
+    /// frame) of the overhanging points from the model's edge along its faces.
     #[pyo3(signature = (scene, transforms, explained_distance, band, plane_tolerance, normal_cos))]
     #[allow(clippy::too_many_arguments)]
     fn overhang<'py>(
@@ -63,7 +69,12 @@ impl ModelSurface {
         })?;
         let over: Vec<u64> = counts.iter().map(|c| c.overhanging as u64).collect();
         let explained: Vec<u64> = counts.iter().map(|c| c.explained as u64).collect();
-        Ok((over.into_pyarray(py), explained.into_pyarray(py)))
+        let reach: Vec<f64> = counts.iter().flat_map(|c| c.reach).collect();
+        Ok((
+            over.into_pyarray(py),
+            explained.into_pyarray(py),
+            reach.into_pyarray(py).reshape([counts.len(), 3])?,
+        ))
     }
 
     fn __len__(&self) -> usize {

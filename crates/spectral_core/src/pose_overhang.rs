@@ -25,7 +25,7 @@ use rayon::prelude::*;
 use crate::error::{Result, SpectralError};
 use crate::icp::{validate_cloud, SceneIndex};
 use crate::kdtree::KdTree;
-use crate::rigid::{add, apply, dot, norm, rigid_parts, sub, transpose, Transform};
+use crate::rigid::{add, apply, dot, norm, rigid_parts, scale, sub, transpose, Transform};
 
 /// A model's surface indexed once in its own frame, for the overhang test of
 /// many poses.
@@ -127,12 +127,16 @@ impl OverhangTest {
 }
 
 /// The overhang counts of one pose.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Overhang {
     /// Scene points that go on past the model's edge.
     pub overhanging: usize,
     /// Scene points the posed model explains.
     pub explained: usize,
+    /// Mean offset (scene frame, m) of the overhanging points from the
+    /// model's edge, along its faces: where the scene says the model should
+    /// reach. Zero when nothing overhangs.
+    pub reach: [f64; 3],
 }
 
 impl Overhang {
@@ -161,17 +165,18 @@ pub fn surface_overhang(
         .iter()
         .map(|t| rigid_parts(t, "transforms"))
         .collect::<Result<Vec<_>>>()?;
-    let reach = model.radius + test.band.1;
+    let ball = model.radius + test.band.1;
     Ok(parts
         .par_iter()
         .map(|(rotation, translation)| {
             let centre = add(apply(rotation, model.centre), *translation);
             let inverse = transpose(rotation);
             let mut counts = Overhang::default();
-            let mut near = Vec::new();
+            let (mut near, mut edge) = (Vec::new(), Vec::new());
             scene
                 .tree()
-                .within_radius_unordered(centre, reach, &mut near);
+                .within_radius_unordered(centre, ball, &mut near);
+            let mut reach = [0.0; 3];
             for nb in near {
                 // Into the model frame: the rotation's transpose undoes it.
                 let q = apply(&inverse, sub(scene.points()[nb.index], *translation));
@@ -181,18 +186,42 @@ pub fn surface_overhang(
                     continue;
                 };
                 let distance = nearest.dist_sq.sqrt();
-                let (m, n_model) = (model.points[nearest.index], model.normals[nearest.index]);
-                if dot(n, n_model) <= test.normal_cos {
+                if distance <= test.explained_distance {
+                    if dot(n, model.normals[nearest.index]) > test.normal_cos {
+                        counts.explained += 1;
+                    }
                     continue;
                 }
-                if distance <= test.explained_distance {
-                    counts.explained += 1;
-                } else if distance >= test.band.0
-                    && distance <= test.band.1
-                    && dot(sub(q, m), n_model).abs() <= test.plane_tolerance
+                if distance < test.band.0 {
+                    continue;
+                }
+                // Past an edge the nearest model point is as often on the face
+                // round the corner as on the one the scene point continues (a
+                // scanned face a millimetre below the model's makes it always
+                // so): the test is against the nearest model point whose
+                // normal agrees. Not any agreeing one: on a rounded edge some
+                // tangent plane passes near every point hovering over it.
+                model
+                    .tree
+                    .within_radius_unordered(q, test.band.1, &mut edge);
+                let agreeing = edge
+                    .iter()
+                    .filter(|e| dot(n, model.normals[e.index]) > test.normal_cos)
+                    .min_by(|a, b| a.dist_sq.total_cmp(&b.dist_sq));
+                let Some(e) = agreeing else {
+                    continue;
+                };
+                let (m, n_model) = (model.points[e.index], model.normals[e.index]);
+                let off_plane = dot(sub(q, m), n_model);
+                if e.dist_sq >= test.band.0 * test.band.0 && off_plane.abs() <= test.plane_tolerance
                 {
                     counts.overhanging += 1;
+                    let along = sub(sub(q, m), scale(n_model, off_plane));
+                    reach = add(reach, along);
                 }
+            }
+            if counts.overhanging > 0 {
+                counts.reach = apply(rotation, scale(reach, 1.0 / counts.overhanging as f64));
             }
             counts
         })
@@ -241,6 +270,35 @@ mod tests {
         let counts = overhang_of(big, pose([0.0, 0.0, 1.0], 0.0, [0.0; 3]));
         assert!(counts.explained > 1000, "{counts:?}");
         assert!(counts.fraction() > 0.02, "{counts:?}");
+    }
+
+    #[test]
+    fn a_bigger_box_a_millimetre_inside_the_model_still_overhangs() {
+        // Scanned faces lie a little off the model's: past the edge, the
+        // nearest model point is then on the face round the corner.
+        let big = box_surface([-0.039, -0.029, -0.019], [0.159, 0.119, 0.079], 40000, 3);
+        let counts = overhang_of(big, pose([0.0, 0.0, 1.0], 0.0, [0.0; 3]));
+        assert!(counts.fraction() > 0.02, "{counts:?}");
+    }
+
+    #[test]
+    fn the_reach_points_to_where_a_slid_model_should_be() {
+        // The object is the model shifted 8 mm along x, turned and placed:
+        // its faces go on past the posed model's +x edges.
+        let place = pose([0.2, -0.4, 0.9], 50.0, [0.3, 0.1, 0.6]);
+        let (points, normals) = small_box();
+        let slid = pose([0.0, 0.0, 1.0], 0.0, [0.008, 0.0, 0.0]);
+        let object = mul(&place, &slid);
+        let scene = transform_cloud(&object, &points, &normals, 0.0, 4);
+        let counts = overhang_of(scene, place);
+        assert!(counts.overhanging > 0, "{counts:?}");
+        let along_x = apply(&rigid_parts(&place, "place").unwrap().0, [1.0, 0.0, 0.0]);
+        let reach = counts.reach;
+        assert!(dot(reach, along_x) > 0.005, "{counts:?}");
+        assert!(
+            norm(sub(reach, scale(along_x, dot(reach, along_x)))) < 0.002,
+            "{counts:?}"
+        );
     }
 
     #[test]

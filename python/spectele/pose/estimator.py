@@ -43,12 +43,11 @@ from ..spectral._common import check_bandwidth
 FloatArray = NDArray[np.float64]
 
 #: A pose scoring at least this is taken as the object being present. Chosen on
-#: simulated heaps with benches/pose_accuracy.py (10 heaps of 6 per object set):
-#: right poses score 0.9-1.0 mostly, but 0.65-0.8 for the YCB bowl and mug (the
-#: stereo camera leaves their insides half unseen), and the best pose of an
-#: absent object reaches 0.8 where a similar object stands in for it, so any
-#: threshold still trades one error for the other.
-DEFAULT_PRESENCE_THRESHOLD = 0.75
+#: simulated heaps with benches/pose_accuracy.py (20 heaps of 6 per object set):
+#: right poses score 0.9-1.0 mostly, but 0.68-0.8 for the YCB bowl and mug (the
+#: stereo camera leaves their insides half unseen); with the overhang test the
+#: best pose of an absent object stays below 0.7 but for one in forty.
+DEFAULT_PRESENCE_THRESHOLD = 0.7
 #: A visible model point is explained by a scene point this close (m) with a
 #: normal within NORMAL_COS: tight, because a refined right pose lies within the
 #: sensor noise and sampling of the scene while a wrong one rarely does.
@@ -73,17 +72,24 @@ FINE_ICP_ITERATIONS = 20
 FINE_REFINEMENTS = 3
 LENIENT_FACTOR = 1.5
 #: Scene surface overhangs the posed model when it lies this far (m) past the
-#: nearest model point (beyond the model's sampling gaps), within
-#: OVERHANG_PLANE_TOLERANCE of its tangent plane, normals within OVERHANG_NORMAL_COS.
+#: model (beyond its sampling gaps), within OVERHANG_PLANE_TOLERANCE of the
+#: tangent plane of the nearest model point whose normal is within
+#: OVERHANG_NORMAL_COS of its own (18 degrees: a neighbour leaning on an edge
+#: seldom lines up closer).
 OVERHANG_BAND = (0.005, 0.015)
 OVERHANG_PLANE_TOLERANCE = 0.0025
-OVERHANG_NORMAL_COS = 0.9
+OVERHANG_NORMAL_COS = 0.95
 #: Overhanging scene points per explained one that right poses reach (noise,
 #: neighbours flush with a face), and how much of the score each unit beyond it
-#: takes: chosen on the simulated heaps of benches/pose_accuracy.py, where right
-#: poses stay under 0.002 and a model laid on a bigger object reaches 0.005-0.05.
-OVERHANG_ALLOWANCE = 0.002
+#: takes: chosen on the simulated heaps of benches/pose_accuracy.py, where 95% of
+#: right poses stay under 0.005 and a model laid on a bigger object reaches
+#: 0.01-0.6 (the tail of right poses are tall ones placed some millimetres off
+#: along their walls, whose rims then stand out).
+OVERHANG_ALLOWANCE = 0.005
 OVERHANG_WEIGHT = 40.0
+#: Rounds of moving a pose whose overhang exceeds the allowance to where the
+#: scene's faces say it reaches, each followed by fine ICP.
+SLIDE_ROUNDS = 2
 #: Weight of the explained share of the whole model in the ranking (not in the
 #: score): enough to break ties, too small to outvote the visible evidence.
 TIE_BREAK_WEIGHT = 0.05
@@ -341,16 +347,38 @@ class PoseEstimator:
             *fine, T[:FINE_REFINEMENTS], FINE_ICP_ITERATIONS, 2.0 * self.voxel_size, True
         )
         score, share = index.scores(*fine, T, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance)
-        overhanging, explained = self._surface.overhang(
-            index,
-            T,
-            EXPLAINED_DISTANCE,
-            OVERHANG_BAND,
-            OVERHANG_PLANE_TOLERANCE,
-            OVERHANG_NORMAL_COS,
-        )
-        overhang = overhanging / np.maximum(explained, 1)
-        score = score * np.clip(1.0 - OVERHANG_WEIGHT * (overhang - OVERHANG_ALLOWANCE), 0.0, 1.0)
+        overhang, reach = self._overhang(index, T)
+        for _ in range(SLIDE_ROUNDS):
+            # Point-to-plane ICP cannot see a pose slid along the model's own
+            # faces; the scene's faces going on past its edge do: move each such
+            # pose that far, refine it again, and keep it if it scores better.
+            slid = np.flatnonzero(overhang > OVERHANG_ALLOWANCE)
+            if not len(slid):
+                break
+            moved = T[slid].copy()
+            moved[:, :3, 3] += reach[slid]
+            moved, moved_rmse = index.icp_batch(
+                *fine, moved, FINE_ICP_ITERATIONS, 2.0 * self.voxel_size, True
+            )
+            moved_score, moved_share = index.scores(
+                *fine, moved, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance
+            )
+            moved_overhang, moved_reach = self._overhang(index, moved)
+            better = _penalised(moved_score, moved_overhang) > _penalised(
+                score[slid], overhang[slid]
+            )
+            for kept_now, found_now in (
+                (T, moved),
+                (rmse, moved_rmse),
+                (score, moved_score),
+                (share, moved_share),
+                (overhang, moved_overhang),
+                (reach, moved_reach),
+            ):
+                kept_now[slid[better]] = found_now[better]
+            if not better.any():
+                break
+        score = _penalised(score, overhang)
         candidates = [
             PoseCandidate(
                 T[i].copy(),
@@ -373,6 +401,19 @@ class PoseEstimator:
                 f"model's visible surface (at least {100 * self.presence_threshold:.0f}% needed)"
             )
         return PoseResult(candidates[:top_k], found, self.presence_threshold, warning, seconds)
+
+    def _overhang(self, index: _core.SceneIndex, T: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Overhanging per explained scene point of each pose, and the mean
+        reach (K, 3) of the overhanging points past the model's edge."""
+        overhanging, explained, reach = self._surface.overhang(
+            index,
+            T,
+            EXPLAINED_DISTANCE,
+            OVERHANG_BAND,
+            OVERHANG_PLANE_TOLERANCE,
+            OVERHANG_NORMAL_COS,
+        )
+        return overhanging / np.maximum(explained, 1), reach
 
     @staticmethod
     def _search_voxel_for(model: PointCloud, voxel_size: float) -> float:
@@ -408,6 +449,13 @@ class PoseEstimator:
         if not np.isfinite(v).all():
             raise NonFiniteError("viewpoints contain NaN or infinite values")
         return v
+
+
+def _penalised(score: FloatArray, overhang: FloatArray) -> FloatArray:
+    """The visible-surface score lowered by the overhang beyond its allowance."""
+    factor = np.clip(1.0 - OVERHANG_WEIGHT * (overhang - OVERHANG_ALLOWANCE), 0.0, 1.0)
+    penalised: FloatArray = score * factor
+    return penalised
 
 
 def viewpoints_of(T_world_cameras: Sequence[FloatArray]) -> FloatArray:
