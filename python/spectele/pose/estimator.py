@@ -87,9 +87,6 @@ OVERHANG_NORMAL_COS = 0.95
 #: along their walls, whose rims then stand out).
 OVERHANG_ALLOWANCE = 0.005
 OVERHANG_WEIGHT = 40.0
-#: Rounds of moving a pose whose overhang exceeds the allowance to where the
-#: scene's faces say it reaches, each followed by fine ICP.
-SLIDE_ROUNDS = 2
 #: Weight of the explained share of the whole model in the ranking (not in the
 #: score): enough to break ties, too small to outvote the visible evidence.
 TIE_BREAK_WEIGHT = 0.05
@@ -348,36 +345,34 @@ class PoseEstimator:
         )
         score, share = index.scores(*fine, T, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance)
         overhang, reach = self._overhang(index, T)
-        for _ in range(SLIDE_ROUNDS):
-            # Point-to-plane ICP cannot see a pose slid along the model's own
-            # faces; the scene's faces going on past its edge do: move each such
-            # pose that far, refine it again, and keep it if it scores better.
-            slid = np.flatnonzero(overhang > OVERHANG_ALLOWANCE)
-            if not len(slid):
-                break
+        # Point-to-plane ICP cannot see a pose slid along the model's own faces;
+        # the scene's faces going on past its edge do. The poses that would be
+        # found and best but for their overhang are moved that far, refined
+        # again (coarse: they are near), and kept where they then score better.
+        penalised = _penalised(score, overhang)
+        slid = np.flatnonzero(
+            (score >= max(self.presence_threshold, float(penalised.max())))
+            & (overhang > OVERHANG_ALLOWANCE)
+        )
+        if len(slid):
             moved = T[slid].copy()
             moved[:, :3, 3] += reach[slid]
             moved, moved_rmse = index.icp_batch(
-                *fine, moved, FINE_ICP_ITERATIONS, 2.0 * self.voxel_size, True
+                *coarse, moved, COARSE_ICP_ITERATIONS, 2.0 * self.voxel_size, True
             )
             moved_score, moved_share = index.scores(
                 *fine, moved, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance
             )
-            moved_overhang, moved_reach = self._overhang(index, moved)
-            better = _penalised(moved_score, moved_overhang) > _penalised(
-                score[slid], overhang[slid]
-            )
+            moved_overhang, _ = self._overhang(index, moved)
+            better = _penalised(moved_score, moved_overhang) > penalised[slid]
             for kept_now, found_now in (
                 (T, moved),
                 (rmse, moved_rmse),
                 (score, moved_score),
                 (share, moved_share),
                 (overhang, moved_overhang),
-                (reach, moved_reach),
             ):
                 kept_now[slid[better]] = found_now[better]
-            if not better.any():
-                break
         score = _penalised(score, overhang)
         candidates = [
             PoseCandidate(
