@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import spectele as st
+from spectele import _core
 from spectele.errors import NonFiniteError, OutOfRangeError, ShapeError
 from spectele.grasp import check_grasp, unobserved_space
 
@@ -122,3 +123,24 @@ def test_bad_input_names_what_was_wrong(
         st.plan_grasps(target, scene=scan, occluded=np.zeros((4, 2)))
     with pytest.raises(NonFiniteError, match="occluded"):
         st.plan_grasps(target, scene=scan, occluded=np.full((1, 3), np.nan))
+
+
+def test_a_sparsely_sampled_target_casts_no_shadow_with_its_own_scan() -> None:
+    # The target's model sampled at random about 5 mm apart, its front face
+    # scanned every 1 mm: most scanned points lie in gaps between samples,
+    # farther from every sample than the margin, yet on the model's surface.
+    rng = np.random.default_rng(3)
+    dense = box_surface(HALF, HALF * [0, 0, 1], 0.001)
+    pick = rng.choice(len(dense), size=len(dense) // 25, replace=False)
+    model = st.PointCloud(dense.points[pick], dense.normals[pick])
+    front = dense.points[:, 0] < -HALF[0] + 1e-9
+    scan = st.PointCloud(dense.points[front], dense.normals[front])
+    far = _core.nearest_distances(scan.points, model.points) > 0.003
+    assert far.mean() > 0.1
+    views = camera_looking_along_x()[None]
+    hidden = unobserved_space(scan, views, model, table_height=0.0, stereo_baseline=0.0)
+    # Just behind the target, within its shadow reach: its own shadow, free.
+    behind = (hidden[:, 0] > HALF[0] + 0.005) & (hidden[:, 0] < HALF[0] + 0.02)
+    assert not behind.any(), hidden[behind][:5]
+    # Beyond the reach the shadow is still an obstacle.
+    assert near(hidden, HIDDEN_BOX, 0.005)

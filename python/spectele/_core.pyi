@@ -38,6 +38,9 @@ class PhaseCorrelator:
 
 # Point-cloud operations (crates/spectele_py/src/cloud.rs).
 def nearest_distances(query: _F64, reference: _F64) -> _F64: ...
+def surface_distances(
+    query: _F64, points: _F64, normals: _F64, radius: float | None = None
+) -> _F64: ...
 def estimate_normals(points: _F64, k: int, viewpoints: _F64, view_index: _I64) -> _F64: ...
 def voxel_downsample(
     points: _F64, voxel: float, normals: _F64 | None = None, view_index: _I64 | None = None

@@ -1,11 +1,12 @@
-//! Bindings of the point-cloud operations: kd-tree nearest distances, PCA
-//! normals and voxel downsampling.
+//! Bindings of the point-cloud operations: kd-tree nearest distances,
+//! distances to a sampled surface, PCA normals and voxel downsampling.
 
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use spectral_core::downsample::voxel_downsample as core_voxel_downsample;
 use spectral_core::kdtree::nearest_distances as core_nearest_distances;
 use spectral_core::normals::estimate_normals as core_estimate_normals;
+use spectral_core::surface_distance::surface_distances as core_surface_distances;
 use spectral_core::SpectralError;
 
 use crate::convert::triples;
@@ -52,6 +53,27 @@ pub fn nearest_distances<'py>(
     let query = triples(py, &query, "query")?;
     let reference = triples(py, &reference, "reference")?;
     let distances = run_released(py, || core_nearest_distances(&query, &reference))?;
+    Ok(distances.into_pyarray(py))
+}
+
+/// Distance from each query point to the surface sampled by `points` with
+/// `normals` (discs of `radius` m around the samples; None: sized to cover
+/// the gaps of a random sampling).
+#[pyfunction]
+#[pyo3(signature = (query, points, normals, radius=None))]
+pub fn surface_distances<'py>(
+    py: Python<'py>,
+    query: PyReadonlyArray2<'py, f64>,
+    points: PyReadonlyArray2<'py, f64>,
+    normals: PyReadonlyArray2<'py, f64>,
+    radius: Option<f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let query = triples(py, &query, "query")?;
+    let points = triples(py, &points, "points")?;
+    let normals = triples(py, &normals, "normals")?;
+    let distances = run_released(py, || {
+        core_surface_distances(&query, &points, &normals, radius)
+    })?;
     Ok(distances.into_pyarray(py))
 }
 

@@ -33,6 +33,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<translation::PhaseCorrelator>()?;
     m.add_class::<translation::TranslationSearch>()?;
     m.add_function(wrap_pyfunction!(cloud::nearest_distances, m)?)?;
+    m.add_function(wrap_pyfunction!(cloud::surface_distances, m)?)?;
     m.add_function(wrap_pyfunction!(cloud::estimate_normals, m)?)?;
     m.add_function(wrap_pyfunction!(cloud::voxel_downsample, m)?)?;
     m.add_class::<pose::SceneIndex>()?;

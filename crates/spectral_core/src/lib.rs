@@ -18,6 +18,7 @@
 //! - [`pose_score`]: the visible-surface fitness of a pose against the scene.
 //! - [`pose_overhang`]: reverse evidence, scene surface going on past a posed model's edge.
 //! - [`visibility`]: per-camera depth maps, and which points of a posed model the cameras could see.
+//! - [`surface_distance`]: distance from points to a surface known by samples with normals.
 //! - [`unobserved`]: the space no camera saw through, sampled as obstacle points.
 //! - [`grasp`]: SpectGRASP parallel-jaw grasp planning ranked by LoCoMo.
 //!
@@ -43,6 +44,7 @@ pub mod s2_grid;
 pub mod sht;
 pub mod so3_correlation;
 pub mod so3_peaks;
+pub mod surface_distance;
 #[cfg(test)]
 pub(crate) mod test_shapes;
 pub mod unobserved;

@@ -19,9 +19,8 @@
 use rayon::prelude::*;
 
 use crate::error::{Result, SpectralError};
-use crate::icp::validate_points;
-use crate::kdtree::{check_finite, KdTree};
 use crate::rigid::{dot, sub};
+use crate::surface_distance::SampledSurface;
 use crate::visibility::DepthMaps;
 
 /// The object to be grasped: its surface (with outward normals, any length
@@ -137,7 +136,7 @@ fn grid_counts(s: &Sampling) -> Result<[usize; 3]> {
 /// Whether a point is inside the target or within its margin.
 struct TargetTest<'a> {
     target: &'a Target<'a>,
-    tree: KdTree,
+    surface: SampledSurface,
     /// The target's bounding box grown by the margin: nothing outside is inside.
     lo: [f64; 3],
     hi: [f64; 3],
@@ -145,22 +144,7 @@ struct TargetTest<'a> {
 
 impl<'a> TargetTest<'a> {
     fn new(target: &'a Target<'a>) -> Result<Self> {
-        validate_points(target.points, "target points")?;
-        check_finite(target.normals, "target normals")?;
-        if target.normals.len() != target.points.len() {
-            return Err(SpectralError::ShapeMismatch {
-                what: "target normals",
-                expected: format!("{} normals (one per point)", target.points.len()),
-                got: format!("{} normals", target.normals.len()),
-            });
-        }
-        if target.normals.iter().any(|n| dot(*n, *n) == 0.0) {
-            return Err(SpectralError::OutOfRange {
-                what: "target normals",
-                accepted: "non-zero vectors (outward surface normals)".into(),
-                got: "a zero normal".into(),
-            });
-        }
+        let surface = SampledSurface::new(target.points, target.normals, None)?;
         let reach = target.shadow_reach;
         for (what, value) in [
             ("target margin", target.margin),
@@ -184,30 +168,29 @@ impl<'a> TargetTest<'a> {
         }
         Ok(Self {
             target,
-            tree: KdTree::build(target.points)?,
+            surface,
             lo,
             hi,
         })
     }
 
     /// Part of the target (near its surface, or behind it as seen from its
-    /// nearest point: the nearest surface point of an outside point faces
-    /// it), or in its own shadow within reach and seen past it.
+    /// nearest part: the nearest surface of an outside point faces it), or in
+    /// its own shadow within reach and seen past it. Distances are to the
+    /// sampled surface, not to its samples ([`SampledSurface`]).
     fn excluded(&self, p: [f64; 3], tolerance: f64) -> bool {
         if (0..3).any(|a| p[a] < self.lo[a] || p[a] > self.hi[a]) {
             return false;
         }
-        let nearest = self.tree.nearest(p);
-        let margin = self.target.margin;
+        let (distance, nearest) = self.surface.distance(p);
         let inside = dot(
-            sub(p, self.target.points[nearest.index]),
-            self.target.normals[nearest.index],
+            sub(p, self.surface.point(nearest)),
+            self.surface.normal(nearest),
         ) < 0.0;
-        if nearest.dist_sq <= margin * margin || inside {
+        if distance <= self.target.margin || inside {
             return true;
         }
-        let reach = self.target.shadow_reach;
-        nearest.dist_sq <= reach * reach
+        distance <= self.target.shadow_reach
             && self.target.others.is_none_or(|m| !m.hidden(p, tolerance))
     }
 }

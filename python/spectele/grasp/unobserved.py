@@ -88,7 +88,8 @@ def unobserved_space(
         target: the object to grasp (points with outward normals), or None.
         gripper: sets the reach (default :meth:`ParallelJawGripper.pg70`).
         target_margin: how far (m) the target's posed model may be off its
-            scanned surface: scanned points this close to it are its own.
+            scanned surface: scanned points this close to it (to the surface
+            its samples cover, not to the samples) are its own.
             Larger margins let neighbours that touch the target slip through
             (in the grasp-success bench 0.004 and more did).
         field_of_view_deg, stereo_baseline: of the cameras (default: the
@@ -134,7 +135,10 @@ def unobserved_space(
     maps = _core.DepthMaps(scene.points, cameras, pixel, tan_half_fov, baseline)
     others = None
     if target is not None and target_shadow > 0:
-        rest = _core.nearest_distances(scene.points, target.points) > target_margin
+        # Distance to the posed model's surface, not to its samples: random
+        # samples leave gaps wider than the margin, and the target's own scan
+        # points in them would cast shadows on it as if they were a neighbour's.
+        rest = _core.surface_distances(scene.points, target.points, target.normals) > target_margin
         if rest.any():
             others = _core.DepthMaps(scene.points[rest], cameras, pixel, tan_half_fov, baseline)
     around = scene.points if target is None else target.points
