@@ -309,3 +309,50 @@ fn an_object_nearly_as_wide_as_the_opening_is_grasped_with_the_least_margin() {
     };
     assert!(plan_grasps(&points, &normals, None, &gripper, &wrong).is_err());
 }
+
+/// Points spread uniformly over a thin-walled tube lying along x at height
+/// `axis_z` (outer radius `r`, wall `wall`, length `length`), with the
+/// normals of both walls pointing out of the material.
+fn lying_tube(
+    r: f64,
+    wall: f64,
+    length: f64,
+    axis_z: f64,
+    count: usize,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let (mut points, mut normals) = (Vec::new(), Vec::new());
+    for _ in 0..count {
+        let inner = rng.gen_bool(0.5);
+        let radius = if inner { r - wall } else { r };
+        let t = rng.gen_range(0.0..std::f64::consts::TAU);
+        let x = rng.gen_range(-0.5 * length..0.5 * length);
+        let (s, c) = t.sin_cos();
+        points.push([x, radius * c, axis_z + radius * s]);
+        let out = if inner { -1.0 } else { 1.0 };
+        normals.push([0.0, out * c, out * s]);
+    }
+    (points, normals)
+}
+
+#[test]
+fn the_top_of_a_lying_tube_is_pinched_with_the_jaws_closing_vertically() {
+    // The wall at the top faces straight up and down, along the pole of the
+    // normals' sphere grid, where the grid's cells are smallest.
+    let (points, normals) = lying_tube(0.05, 0.003, 0.15, 0.06, 8000);
+    let gripper = ParallelJawGripper::pg70();
+    let plan = plan_grasps(&points, &normals, None, &gripper, &GraspOptions::default()).unwrap();
+    let vertical: Vec<_> = plan
+        .grasps
+        .iter()
+        .filter(|g| g.axes[1][2].abs() > 0.98)
+        .collect();
+    assert!(!vertical.is_empty(), "{:?}", plan.stats);
+    for g in &vertical {
+        // Across the wall at the top or the bottom of the tube.
+        assert!(g.width < 0.01, "{}", g.width);
+        assert!((g.tcp[2] - 0.06).abs() > 0.04, "{:?}", g.tcp);
+    }
+    // Level closing axes are found as before: across the wall at the sides.
+    assert!(plan.grasps.iter().any(|g| g.axes[1][1].abs() > 0.98));
+}

@@ -20,6 +20,7 @@ use crate::error::{Result, SpectralError};
 use crate::s2_grid::{phi, theta};
 use crate::sht::forward;
 use crate::so3_correlation::so3_correlation;
+use num_complex::Complex64;
 
 /// A BEGI cell that the fingers of a rotated hand fall in: finger 0's
 /// candidates are the object points whose normal lies in the cell, finger
@@ -62,50 +63,35 @@ pub fn closing_cell_pairs(
     let (_, pad_normals) =
         gripper.contact_surfaces(0.5 * gripper.max_opening, 0.25 * gripper.pad_width)?;
     let wanted: Vec<Vec3> = pad_normals.iter().map(|n| [-n[0], -n[1], -n[2]]).collect();
-    let hand = begi(&wanted, bandwidth)?;
-    let f = forward(&object.occupancy, bandwidth)?;
-    let g = forward(&hand.occupancy, bandwidth)?;
-    let correlation = so3_correlation(&f, &g)?;
-    let peak = correlation
-        .values
-        .iter()
-        .copied()
-        .fold(f64::NEG_INFINITY, f64::max);
-    let n = correlation.side();
-    let n_cells = n * n;
-    let mut best = vec![f64::NEG_INFINITY; n_cells];
-    if peak > 0.0 {
-        let cut = threshold * peak;
-        let mut axes = Vec::new();
-        let mut values = Vec::new();
-        for a in 0..n {
-            for j in 0..n {
-                for c in 0..n {
-                    let value = correlation.at(a, j, c);
-                    if value > cut {
-                        let r = correlation.rotation(a, j, c);
-                        axes.push([r[0][1], r[1][1], r[2][1]]);
-                        values.push(value / peak);
-                    }
-                }
-            }
+    let hand = forward(&begi(&wanted, bandwidth)?.occupancy, bandwidth)?;
+    let n = 2 * bandwidth;
+    let mut best = vec![f64::NEG_INFINITY; n * n];
+    // The grid's cells shrink towards its poles, so a thin band of normals
+    // (a curved wall) that crosses a pole fills little area there and its
+    // axes fall under the threshold: no closing axis near the vertical was
+    // ever named. Correlating once more with the pole turned level covers them.
+    for turn in [IDENTITY, POLE_LEVEL] {
+        let turned: Vec<Vec3> = object_normals.iter().map(|v| apply(&turn, *v)).collect();
+        let (axes, values) = named_axes(&turned, &hand, bandwidth, threshold)?;
+        if axes.is_empty() {
+            continue;
         }
-        if !axes.is_empty() {
-            let cells = normal_cells(&axes, bandwidth)?;
-            for (cell, value) in cells.into_iter().zip(values) {
-                let row = cell / n;
-                if row == 0 || row == n - 1 {
-                    // The cells of a polar row all touch the pole: a direction near
-                    // it names them all (a normal along the axis sits in column 0).
-                    for c in row * n..(row + 1) * n {
-                        best[c] = best[c].max(value);
-                    }
-                } else {
-                    best[cell] = best[cell].max(value);
+        let back: Vec<Vec3> = axes.iter().map(|a| apply_transposed(&turn, *a)).collect();
+        let cells = normal_cells(&back, bandwidth)?;
+        for (cell, value) in cells.into_iter().zip(values) {
+            let row = cell / n;
+            if row == 0 || row == n - 1 {
+                // The cells of a polar row all touch the pole: a direction near
+                // it names them all (a normal along the axis sits in column 0).
+                for c in row * n..(row + 1) * n {
+                    best[c] = best[c].max(value);
                 }
+            } else {
+                best[cell] = best[cell].max(value);
             }
         }
     }
+    let n_cells = n * n;
     let occupied = |map: &Begi, c: usize| map.cell_start[c + 1] > map.cell_start[c];
     let generic = normalize([0.31, 0.53, 0.79]);
     let pairs = (0..n_cells)
@@ -118,6 +104,58 @@ pub fn closing_cell_pairs(
         })
         .collect();
     Ok((object, opposite, pairs))
+}
+
+/// No turn.
+const IDENTITY: [Vec3; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// A turn (rows of a rotation matrix) that lays the grid's pole level: z to x.
+const POLE_LEVEL: [Vec3; 3] = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]];
+
+fn apply(m: &[Vec3; 3], v: Vec3) -> Vec3 {
+    m.map(|row| row[0] * v[0] + row[1] * v[1] + row[2] * v[2])
+}
+
+fn apply_transposed(m: &[Vec3; 3], v: Vec3) -> Vec3 {
+    [0, 1, 2].map(|i| m[0][i] * v[0] + m[1][i] * v[1] + m[2][i] * v[2])
+}
+
+/// The closing axes (in the frame of `normals`) of the rotations whose
+/// correlation of the normals' BEGI with the hand's (`hand`, its spherical
+/// harmonic coefficients) exceeds `threshold` times the largest, with their
+/// correlation relative to the largest.
+fn named_axes(
+    normals: &[Vec3],
+    hand: &[Complex64],
+    bandwidth: usize,
+    threshold: f64,
+) -> Result<(Vec<Vec3>, Vec<f64>)> {
+    let f = forward(&begi(normals, bandwidth)?.occupancy, bandwidth)?;
+    let correlation = so3_correlation(&f, hand)?;
+    let peak = correlation
+        .values
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (mut axes, mut values) = (Vec::new(), Vec::new());
+    if peak <= 0.0 {
+        return Ok((axes, values));
+    }
+    let n = correlation.side();
+    let cut = threshold * peak;
+    for a in 0..n {
+        for j in 0..n {
+            for c in 0..n {
+                let value = correlation.at(a, j, c);
+                if value > cut {
+                    let r = correlation.rotation(a, j, c);
+                    axes.push([r[0][1], r[1][1], r[2][1]]);
+                    values.push(value / peak);
+                }
+            }
+        }
+    }
+    Ok((axes, values))
 }
 
 /// The cell of the direction opposite to cell `cell`'s centre.
