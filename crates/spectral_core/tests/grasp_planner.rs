@@ -356,3 +356,30 @@ fn the_top_of_a_lying_tube_is_pinched_with_the_jaws_closing_vertically() {
     // Level closing axes are found as before: across the wall at the sides.
     assert!(plan.grasps.iter().any(|g| g.axes[1][1].abs() > 0.98));
 }
+
+#[test]
+fn seeds_that_settle_nowhere_are_not_reported_as_collisions() {
+    // Obstacle points 0.5 mm off every face: each pad closing on the box
+    // meets them first, so no seed settles into a candidate.
+    let (points, normals) = box_surface([0.02, 0.0275, 0.05], [0.0, 0.0, 0.05], 3000, 2);
+    let shell: Vec<[f64; 3]> = points
+        .iter()
+        .zip(&normals)
+        .map(|(p, n)| [0, 1, 2].map(|i| p[i] + 0.0005 * n[i]))
+        .collect();
+    let gripper = ParallelJawGripper::pg70();
+    let plan = plan_grasps_among(
+        &points,
+        &normals,
+        Some(&points),
+        &shell,
+        &gripper,
+        &GraspOptions::default(),
+    )
+    .unwrap();
+    assert!(plan.grasps.is_empty());
+    assert!(plan.stats.contact_pairs > 0 && plan.stats.candidates == 0);
+    let reason = plan.reason.unwrap();
+    assert!(reason.contains("no wrist pose settled"), "{reason}");
+    assert!(!reason.contains("collide"), "{reason}");
+}

@@ -369,6 +369,12 @@ pub fn plan_grasps_among(
             "no pair of opposite contacts fits between the jaws (width up to {:.3} m) in force closure (friction {}): the object is wider than the gripper opens wherever its surfaces face each other",
             width_range.1, options.friction
         ))
+    } else if stats.candidates == 0 {
+        let [no_contact, width, patch, closure] = stats.unsettled;
+        Some(format!(
+            "{} contact pairs, but no wrist pose settled into a candidate grasp when the jaws closed: {no_contact} found nothing under a pad, {width} closed to a width out of range, {patch} pressed a pad on another object, unseen space or normals that cancel, {closure} were not in force closure",
+            stats.contact_pairs
+        ))
     } else {
         Some(format!(
             "all {} candidate grasps collide with the scene or the table",
