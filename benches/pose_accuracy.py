@@ -14,7 +14,7 @@ ADD-S succeeds) and translation error of the successes; "not found" on a present
 object is a false not-found, on the absent object a correct detection. Targets:
 success >= 95% with 4 views (>= 90% with 1), absent detection >= 95%, false
 not-found <= 3%, median time per object <= 0.5 s. Success is also shown for the
-present objects with at least 10% of their surface scanned (the rest lie buried
+present objects with at least ``BURIED_SHARE`` (10%) of their surface scanned (the rest lie buried
 under their neighbours; they still count in the targets). With ``--baseline`` Open3D FPFH +
 RANSAC + ICP (``benches/open3d_baseline.py``; ``pip install open3d``) runs on the
 same present objects, and the verdict is whether spectele has better success at a
@@ -349,6 +349,14 @@ def run_trial(
     kwargs: dict[str, Any] = {}
     if models.viewpoints_ok[name]:
         kwargs["viewpoints"] = scene.viewpoints
+    if T_true is not None:
+        # How much of the object the scan saw: known before the estimator runs.
+        posed = transform(T_true, model.points)
+        seen = nearest_distances(scene.cloud.points, posed)
+        trial.visible_points = int(np.count_nonzero(seen < VISIBLE_DISTANCE))
+        trial.visible_share = float(
+            np.mean(nearest_distances(posed, scene.cloud.points) < VISIBLE_DISTANCE)
+        )
     start = time.perf_counter()
     try:
         result = estimator.estimate(scene.cloud, top_k=TOP_K, **kwargs)
@@ -366,12 +374,6 @@ def run_trial(
     if T_true is None:
         return trial
     limit = ADD_S_FRACTION * models.diameters[name]
-    posed = transform(T_true, model.points)
-    seen = nearest_distances(scene.cloud.points, posed)
-    trial.visible_points = int(np.count_nonzero(seen < VISIBLE_DISTANCE))
-    trial.visible_share = float(
-        np.mean(nearest_distances(posed, scene.cloud.points) < VISIBLE_DISTANCE)
-    )
     if best is not None:
         T_est = np.asarray(best.T_scene_model, dtype=np.float64)
         error = add_s(model.points, T_est, T_true)

@@ -108,7 +108,27 @@ def test_a_smaller_box_is_not_taken_for_part_of_a_bigger_one(objects) -> None:  
     estimator = st.PoseEstimator(reference_cloud(objects["sugar_box"], 20000))
     result = estimator.estimate(scene)
     assert not result.found
-    assert result.best.overhang > 0.005
+    assert result.best.overhang > st.pose.estimator.OVERHANG_ALLOWANCE
+
+
+def test_the_overhang_of_a_slid_pose_reaches_along_the_slide(objects) -> None:  # type: ignore[no-untyped-def]
+    # The cracker box lying flat, posed 8 mm short along its length: its faces
+    # go on past the posed model's end, and say which way the model should go.
+    model = reference_cloud(objects["cracker_box"], 20000, seed=0)
+    scene = reference_cloud(objects["cracker_box"], 20000, seed=1)
+    long_axis = np.argmax(np.ptp(model.points, axis=0))
+    T_right, T_slid = np.eye(4), np.eye(4)
+    T_slid[long_axis, 3] = -0.008
+    surface = _core.ModelSurface(model.points, model.normals)
+    index = _core.SceneIndex(scene.points, scene.normals)
+    overhanging, explained, reach = surface.overhang(
+        index, np.stack([T_right, T_slid]), 0.002, (0.005, 0.015), 0.0025, 0.95
+    )
+    assert reach.shape == (2, 3)
+    assert overhanging[0] == 0 and np.all(reach[0] == 0.0)
+    assert overhanging[1] > 0.01 * explained[1]
+    assert reach[1][long_axis] > 0.005
+    assert np.abs(np.delete(reach[1], long_axis)).max() < 0.002
 
 
 def test_one_camera_view_of_an_isolated_object(objects) -> None:  # type: ignore[no-untyped-def]

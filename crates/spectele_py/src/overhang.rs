@@ -13,7 +13,7 @@ use crate::pose::{matrix4_list, SceneIndex};
 
 /// (overhanging (K,), explained (K,)) scene point counts of K poses, and the
 /// mean reach (K, 3) of the overhanging points past the model's edge.
-type Counts<'py> = (
+type OverhangArrays<'py> = (
     Bound<'py, PyArray1<u64>>,
     Bound<'py, PyArray1<u64>>,
     Bound<'py, PyArray2<f64>>,
@@ -40,10 +40,11 @@ impl ModelSurface {
     }
 
     /// For each of `transforms` (K, 4, 4; T_scene_model): the scene points
-    /// that go on past the model's edge (at a distance in `band` from the
-    /// nearest model point, within `plane_tolerance` of its tangent plane,
-    /// normal cosine above `normal_cos`) and those the model explains (within
-    /// `explained_distance`, agreeing normal); and the mean offset (scene
+    /// that go on past the model's edge (outside the model by at least the
+    /// band's inner distance, within `plane_tolerance` of the tangent plane of
+    /// the nearest model point whose normal agrees, cosine above `normal_cos`,
+    /// within the band's outer distance), those the model explains (within
+    /// `explained_distance`, agreeing normal), and the mean offset (scene
     /// frame) of the overhanging points from the model's edge along its faces.
     #[pyo3(signature = (scene, transforms, explained_distance, band, plane_tolerance, normal_cos))]
     #[allow(clippy::too_many_arguments)]
@@ -56,7 +57,7 @@ impl ModelSurface {
         band: (f64, f64),
         plane_tolerance: f64,
         normal_cos: f64,
-    ) -> PyResult<Counts<'py>> {
+    ) -> PyResult<OverhangArrays<'py>> {
         let poses = matrix4_list(py, &transforms, "transforms")?;
         let test = OverhangTest {
             explained_distance,

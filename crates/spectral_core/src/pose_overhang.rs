@@ -8,11 +8,18 @@
 //! scene says otherwise just past the model's edge, where the same face goes
 //! on. A scene point *overhangs* the posed model when
 //!
-//! - its distance to the nearest model point lies in a band just outside the
-//!   model (far enough to be past the model's sampling gaps, near enough to
-//!   be the model's own neighbourhood),
-//! - it lies on that model point's tangent plane (within a tolerance), and
-//! - its normal agrees with the model point's.
+//! - it lies outside the model, past its sampling gaps: the nearest model
+//!   point is at least the band's inner distance away, and
+//! - the nearest model point whose normal agrees with the scene point's is
+//!   within the band's outer distance (the model's own neighbourhood), with
+//!   the scene point on its tangent plane (within a tolerance).
+//!
+//! Past an edge the nearest model point of all is as often on the face round
+//! the corner as on the face the scene continues, hence the agreeing one.
+//! The mean offset of the overhanging points from those model points, along
+//! the faces, is returned too: a right pose slid along its own faces (which
+//! point-to-plane ICP cannot see) is short of the scene by about twice it
+//! less the band's inner distance.
 //!
 //! At the right pose the object's surface ends where the model's does, and a
 //! neighbour touching it rarely continues its faces in the same plane with
@@ -83,8 +90,9 @@ pub struct OverhangTest {
     /// A scene point this close to a model point, with an agreeing normal, is
     /// explained by the model.
     pub explained_distance: f64,
-    /// The band of distances to the nearest model point (inner, outer) in
-    /// which an agreeing scene point on its tangent plane overhangs.
+    /// Inner: least distance of an overhanging point to the nearest model
+    /// point of all; outer: largest distance to the nearest model point with
+    /// an agreeing normal, on whose tangent plane it must lie.
     pub band: (f64, f64),
     /// Largest distance of an overhanging point from the tangent plane.
     pub plane_tolerance: f64,
@@ -195,12 +203,11 @@ pub fn surface_overhang(
                 if distance < test.band.0 {
                     continue;
                 }
-                // Past an edge the nearest model point is as often on the face
-                // round the corner as on the one the scene point continues (a
-                // scanned face a millimetre below the model's makes it always
-                // so): the test is against the nearest model point whose
-                // normal agrees. Not any agreeing one: on a rounded edge some
-                // tangent plane passes near every point hovering over it.
+                // Against the nearest agreeing model point (see the module
+                // documentation; a scanned face a millimetre below the model's
+                // puts the nearest of all round the corner every time). Not
+                // any agreeing one: on a rounded edge some tangent plane
+                // passes near every point hovering over it.
                 model
                     .tree
                     .within_radius_unordered(q, test.band.1, &mut edge);
@@ -213,8 +220,8 @@ pub fn surface_overhang(
                 };
                 let (m, n_model) = (model.points[e.index], model.normals[e.index]);
                 let off_plane = dot(sub(q, m), n_model);
-                if e.dist_sq >= test.band.0 * test.band.0 && off_plane.abs() <= test.plane_tolerance
-                {
+                // Never nearer than the nearest of all, so past the inner band.
+                if off_plane.abs() <= test.plane_tolerance {
                     counts.overhanging += 1;
                     let along = sub(sub(q, m), scale(n_model, off_plane));
                     reach = add(reach, along);
@@ -237,7 +244,7 @@ mod tests {
         explained_distance: 0.002,
         band: (0.005, 0.015),
         plane_tolerance: 0.0025,
-        normal_cos: 0.9,
+        normal_cos: 0.95,
     };
 
     /// A small box (8 x 6 x 4 cm) as the model.
@@ -260,6 +267,7 @@ mod tests {
         let counts = overhang_of(scene, pose);
         assert!(counts.explained > 3000, "{counts:?}");
         assert_eq!(counts.overhanging, 0, "{counts:?}");
+        assert_eq!(counts.reach, [0.0; 3], "{counts:?}");
     }
 
     #[test]
@@ -293,8 +301,10 @@ mod tests {
         let counts = overhang_of(scene, place);
         assert!(counts.overhanging > 0, "{counts:?}");
         let along_x = apply(&rigid_parts(&place, "place").unwrap().0, [1.0, 0.0, 0.0]);
+        // Overhanging points spread from the band's inner 5 mm to the 8 mm
+        // slide: their mean reach is about 6.5 mm.
         let reach = counts.reach;
-        assert!(dot(reach, along_x) > 0.005, "{counts:?}");
+        assert!((dot(reach, along_x) - 0.0065).abs() < 0.001, "{counts:?}");
         assert!(
             norm(sub(reach, scale(along_x, dot(reach, along_x)))) < 0.002,
             "{counts:?}"

@@ -22,6 +22,10 @@ paper's section "Object 3D pose estimation"), refined and scored.
    the scene's surface goes on past the model's edge (the model laid on a
    face of a bigger object; see ``spectral_core::pose_overhang``). The score
    decides presence.
+5. The same overhang shows a right pose slid along its own faces, which
+   point-to-plane ICP cannot see: the poses that would be found and best but
+   for it are moved as far as the overhanging surface says, refined again
+   and kept if they then score better.
 """
 
 from __future__ import annotations
@@ -75,7 +79,8 @@ LENIENT_FACTOR = 1.5
 #: model (beyond its sampling gaps), within OVERHANG_PLANE_TOLERANCE of the
 #: tangent plane of the nearest model point whose normal is within
 #: OVERHANG_NORMAL_COS of its own (18 degrees: a neighbour leaning on an edge
-#: seldom lines up closer).
+#: seldom lines up closer). The same cosine decides which scene points the
+#: model explains, the ratio's denominator.
 OVERHANG_BAND = (0.005, 0.015)
 OVERHANG_PLANE_TOLERANCE = 0.0025
 OVERHANG_NORMAL_COS = 0.95
@@ -347,32 +352,32 @@ class PoseEstimator:
         overhang, reach = self._overhang(index, T)
         # Point-to-plane ICP cannot see a pose slid along the model's own faces;
         # the scene's faces going on past its edge do. The poses that would be
-        # found and best but for their overhang are moved that far, refined
-        # again (coarse: they are near), and kept where they then score better.
+        # found and best but for their overhang are moved as far as the scene
+        # says, refined again, and kept where they then score better.
         penalised = _penalised(score, overhang)
-        slid = np.flatnonzero(
+        to_slide = np.flatnonzero(
             (score >= max(self.presence_threshold, float(penalised.max())))
             & (overhang > OVERHANG_ALLOWANCE)
         )
-        if len(slid):
-            moved = T[slid].copy()
-            moved[:, :3, 3] += reach[slid]
+        if len(to_slide):
+            moved = T[to_slide].copy()
+            moved[:, :3, 3] += _slide(reach[to_slide])
             moved, moved_rmse = index.icp_batch(
-                *coarse, moved, COARSE_ICP_ITERATIONS, 2.0 * self.voxel_size, True
+                *fine, moved, FINE_ICP_ITERATIONS, 2.0 * self.voxel_size, True
             )
             moved_score, moved_share = index.scores(
                 *fine, moved, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance
             )
             moved_overhang, _ = self._overhang(index, moved)
-            better = _penalised(moved_score, moved_overhang) > penalised[slid]
-            for kept_now, found_now in (
+            better = _penalised(moved_score, moved_overhang) > penalised[to_slide]
+            for current, replacement in (
                 (T, moved),
                 (rmse, moved_rmse),
                 (score, moved_score),
                 (share, moved_share),
                 (overhang, moved_overhang),
             ):
-                kept_now[slid[better]] = found_now[better]
+                current[to_slide[better]] = replacement[better]
         score = _penalised(score, overhang)
         candidates = [
             PoseCandidate(
@@ -444,6 +449,19 @@ class PoseEstimator:
         if not np.isfinite(v).all():
             raise NonFiniteError("viewpoints contain NaN or infinite values")
         return v
+
+
+def _slide(reach: FloatArray) -> FloatArray:
+    """How far to move poses (K, 3) whose overhanging points have the mean
+    ``reach`` past the model's edge: those points spread from the band's inner
+    distance to the slide, so the slide is about twice the mean less that."""
+    length = np.linalg.norm(reach, axis=1, keepdims=True)
+    inner, outer = OVERHANG_BAND
+    wanted = np.clip(2.0 * length - inner, length, outer)
+    slide: FloatArray = reach * np.divide(
+        wanted, length, out=np.ones_like(length), where=length > 0
+    )
+    return slide
 
 
 def _penalised(score: FloatArray, overhang: FloatArray) -> FloatArray:
