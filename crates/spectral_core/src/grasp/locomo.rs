@@ -11,6 +11,8 @@
 //! `exp(-|s_object - s_pad|^2 / (2 (sigma r)^2))`, and a grasp's score is the
 //! product over its fingers, in `[0, 1]`.
 
+use std::sync::OnceLock;
+
 use rayon::prelude::*;
 
 use super::gripper::{pad_grid, ParallelJawGripper};
@@ -31,22 +33,57 @@ pub fn surface_shifts(
 ) -> Vec<Vec3> {
     indices
         .par_iter()
-        .map(|&i| {
-            let p = points[i];
-            let n = normals[i];
-            let mut sum = [0.0; 3];
-            let mut count = 0usize;
-            for nb in tree.within_radius(p, radius) {
-                if dot(normals[nb.index], n) > 0.0 {
-                    let d = sub(points[nb.index], p);
-                    sum = [sum[0] + d[0], sum[1] + d[1], sum[2] + d[2]];
-                    count += 1;
-                }
-            }
-            let c = count.max(1) as f64;
-            [sum[0] / c, sum[1] / c, sum[2] / c]
-        })
+        .map(|&i| surface_shift(tree, points, normals, i, radius))
         .collect()
+}
+
+/// The zero-moment shift of point `i` (see [`surface_shifts`]).
+fn surface_shift(tree: &KdTree, points: &[Vec3], normals: &[Vec3], i: usize, radius: f64) -> Vec3 {
+    let p = points[i];
+    let n = normals[i];
+    let mut sum = [0.0; 3];
+    let mut count = 0usize;
+    for nb in tree.within_radius(p, radius) {
+        if dot(normals[nb.index], n) > 0.0 {
+            let d = sub(points[nb.index], p);
+            sum = [sum[0] + d[0], sum[1] + d[1], sum[2] + d[2]];
+            count += 1;
+        }
+    }
+    let c = count.max(1) as f64;
+    [sum[0] / c, sum[1] / c, sum[2] / c]
+}
+
+/// The zero-moment shifts of a whole cloud, each computed on first use: the
+/// planner reads them only at contact candidates, a small part of the cloud
+/// for most objects. The values are those of [`surface_shifts`], whichever
+/// thread asks first.
+pub struct LazySurfaceShifts<'a> {
+    tree: &'a KdTree,
+    points: &'a [Vec3],
+    normals: &'a [Vec3],
+    radius: f64,
+    values: Vec<OnceLock<Vec3>>,
+}
+
+impl<'a> LazySurfaceShifts<'a> {
+    /// The shifts of every point of `points` (the cloud `tree` was built from).
+    pub fn new(tree: &'a KdTree, points: &'a [Vec3], normals: &'a [Vec3], radius: f64) -> Self {
+        Self {
+            tree,
+            points,
+            normals,
+            radius,
+            values: (0..points.len()).map(|_| OnceLock::new()).collect(),
+        }
+    }
+
+    /// The shift of point `i`.
+    #[inline]
+    pub fn get(&self, i: usize) -> Vec3 {
+        *self.values[i]
+            .get_or_init(|| surface_shift(self.tree, self.points, self.normals, i, self.radius))
+    }
 }
 
 /// The zero-moment shift of a flat pad at each contact position on it,
@@ -177,6 +214,19 @@ mod tests {
         // Half a disc: the centroid lies 4r / (3 pi) inside.
         let expected = 4.0 * 0.008 / (3.0 * std::f64::consts::PI);
         assert!((s[1][0] + expected).abs() < 6e-4, "{:?}", s[1]);
+    }
+
+    #[test]
+    fn lazy_shifts_equal_the_eager_ones_bit_for_bit() {
+        let (p, n) = plate(0.02, 0.0013);
+        let tree = KdTree::build(&p).unwrap();
+        let all: Vec<usize> = (0..p.len()).collect();
+        let eager = surface_shifts(&tree, &p, &n, &all, 0.008);
+        let lazy = LazySurfaceShifts::new(&tree, &p, &n, 0.008);
+        // Asked out of order and twice: the first answer is kept.
+        for &i in all.iter().rev().chain(&all) {
+            assert_eq!(lazy.get(i).map(f64::to_bits), eager[i].map(f64::to_bits));
+        }
     }
 
     #[test]

@@ -27,7 +27,7 @@ use std::hash::BuildHasherDefault;
 
 use super::grasp_set::{merge_and_sort, CellHasher, CellMap, Grasp};
 use super::gripper::ParallelJawGripper;
-use super::locomo::{surface_shifts, PadShifts};
+use super::locomo::{LazySurfaceShifts, PadShifts};
 use super::vec3::{from_frame, to_frame, Vec3};
 mod options;
 mod seeds;
@@ -221,13 +221,12 @@ pub fn plan_grasps_among(
     let foreign: Vec<bool> = scene_object.iter().map(|o| o.is_none()).collect();
     let check_foreign = options.reject_foreign_between_pads && foreign.iter().any(|&f| f);
 
-    // LoCoMo shifts of every object point (a settled contact can be any).
-    let all: Vec<usize> = (0..object_points.len()).collect();
-    let shifts = surface_shifts(
+    // LoCoMo shifts of the object points (a settled contact can be any), each
+    // when first needed.
+    let shifts = LazySurfaceShifts::new(
         &object_tree,
         object_points,
         &normals,
-        &all,
         options.locomo_radius,
     );
 
@@ -392,7 +391,7 @@ pub fn plan_grasps_among(
 struct Context<'a> {
     object_points: &'a [Vec3],
     normals: &'a [Vec3],
-    shifts: &'a [Vec3],
+    shifts: &'a LazySurfaceShifts<'a>,
     gripper: &'a ParallelJawGripper,
     options: &'a GraspOptions,
     model: &'a CollisionModel,

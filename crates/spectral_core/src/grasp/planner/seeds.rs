@@ -107,11 +107,11 @@ impl Context<'_> {
                     x_lo + (x_hi - x_lo) * k as f64 / (count - 1) as f64
                 };
                 let score = self.pads.probability(
-                    to_frame(axes, self.shifts[pa.index]),
+                    to_frame(axes, self.shifts.get(pa.index)),
                     pa.p[0] - x,
                     pa.p[2] - z_hi,
                 ) * self.pads.probability(
-                    to_frame(axes, self.shifts[pb.index]),
+                    to_frame(axes, self.shifts.get(pb.index)),
                     pb.p[0] - x,
                     pb.p[2] - z_hi,
                 );

@@ -72,10 +72,10 @@ impl Context<'_> {
         let centre = 0.5 * (e0[1] + e1[1]);
         let score = self
             .pads
-            .probability(to_frame(axes, self.shifts[o0]), q0[0] - x, q0[2] - z)
+            .probability(to_frame(axes, self.shifts.get(o0)), q0[0] - x, q0[2] - z)
             * self
                 .pads
-                .probability(to_frame(axes, self.shifts[o1]), q1[0] - x, q1[2] - z);
+                .probability(to_frame(axes, self.shifts.get(o1)), q1[0] - x, q1[2] - z);
         let tcp_hand = [x, centre, z];
         let on_pad = |patch: &[(Vec3, usize)]| {
             let sum = patch.iter().fold([0.0; 3], |acc, (q, _)| add(acc, *q));
