@@ -129,11 +129,12 @@ impl HandFrameGrid {
         for c in 0..cells {
             start[c + 1] += start[c];
         }
+        // The fill below writes each of the n slots once, so the lists keep
+        // the last rebuild's values instead of being cleared (only growth is
+        // written twice).
         let mut points = std::mem::take(&mut self.points);
-        points.clear();
         points.resize(n, [0.0; 3]);
         let mut index = std::mem::take(&mut self.index);
-        index.clear();
         index.resize(n, 0);
         let mut min_z = std::mem::take(&mut self.min_z);
         min_z.clear();
