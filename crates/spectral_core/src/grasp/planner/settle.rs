@@ -56,16 +56,26 @@ impl Context<'_> {
         let depth = self.options.contact_tolerance;
         let (mut patch0, mut patch1) = (Vec::new(), Vec::new());
         grid.points_in_box(&column(e0[1] - depth, e0[1]), &mut patch0);
-        grid.points_in_box(&column(e1[1], e1[1] + depth), &mut patch1);
         let n0 = self.patch_normal(&patch0, axes).ok_or(Settle::Patch)?;
+        // The closing axis must lie in each patch's friction cone (a part of
+        // the force-closure test below): most seeds fail here, before the
+        // second patch is gathered.
+        let closing = [0.0, 1.0, 0.0];
+        if !self.cone.contains(n0, closing) {
+            return Err(Settle::ForceClosure);
+        }
+        grid.points_in_box(&column(e1[1], e1[1] + depth), &mut patch1);
         let n1 = self.patch_normal(&patch1, axes).ok_or(Settle::Patch)?;
+        if !self.cone.contains(scale(n1, -1.0), closing) {
+            return Err(Settle::ForceClosure);
+        }
         let centroid1 = scale(
             patch1.iter().fold([0.0; 3], |acc, (q, _)| add(acc, *q)),
             1.0 / patch1.len() as f64,
         );
         let (q0, s0) = nearest_across(&patch0, centroid1).ok_or(Settle::Patch)?;
         let (q1, s1) = nearest_across(&patch1, q0).ok_or(Settle::Patch)?;
-        if !antipodal(self.cone, q0, n0, q1, n1, [0.0, 1.0, 0.0]) {
+        if !antipodal(self.cone, q0, n0, q1, n1, closing) {
             return Err(Settle::ForceClosure);
         }
         let (o0, o1) = (self.object_index(s0), self.object_index(s1));
