@@ -223,12 +223,8 @@ pub fn plan_grasps_among(
 
     // LoCoMo shifts of the object points (a settled contact can be any), each
     // when first needed.
-    let shifts = LazySurfaceShifts::new(
-        &object_tree,
-        object_points,
-        &normals,
-        options.locomo_radius,
-    );
+    let shifts =
+        LazySurfaceShifts::new(&object_tree, object_points, &normals, options.locomo_radius);
 
     stats.orientations = pairs.len() * options.rotations_about_axis;
 
@@ -532,6 +528,7 @@ impl Context<'_> {
         let cell = self.options.merge_distance.max(1e-4);
         let mut tried: std::collections::HashSet<[i64; 3], BuildHasherDefault<CellHasher>> =
             Default::default();
+        let mut patches = settle::Patches::default();
         for (seed, z_lo) in seeds.iter() {
             // From the deepest pose the palm allows to the shallowest that keeps
             // the seed on the pads, evenly, at least a slide step apart.
@@ -561,7 +558,7 @@ impl Context<'_> {
                 if !tried.insert(column) {
                     continue;
                 }
-                let c = match self.settle(grid, &slid, a, b, axes) {
+                let c = match self.settle(grid, &slid, a, b, axes, &mut patches) {
                     Ok(c) => c,
                     Err(why) => {
                         unsettled[why as usize] += 1;

@@ -7,6 +7,10 @@ use crate::grasp::grasp_collision::HandFrameGrid;
 use crate::grasp::gripper::HandBox;
 use crate::grasp::vec3::{add, from_frame, norm, scale, to_frame, Vec3};
 
+/// The contact patch lists of the two pads (hand-frame points with their
+/// scene indices), kept from one settle to the next to spare allocations.
+pub(super) type Patches = [Vec<(Vec3, usize)>; 2];
+
 /// Why a seed pose did not settle into a candidate (the discriminant counts them).
 #[derive(Debug, Clone, Copy)]
 pub(super) enum Settle {
@@ -29,6 +33,7 @@ impl Context<'_> {
         a: &[HandPoint],
         b: &[HandPoint],
         axes: &[Vec3; 3],
+        patches: &mut Patches,
     ) -> std::result::Result<Candidate, Settle> {
         let g = self.gripper;
         let (hw, hl) = (0.5 * g.pad_width, 0.5 * g.pad_length);
@@ -54,9 +59,9 @@ impl Context<'_> {
         // Force passes between the patches where they face each other most
         // directly: the point of each nearest (across the closing axis) to the other.
         let depth = self.options.contact_tolerance;
-        let (mut patch0, mut patch1) = (Vec::new(), Vec::new());
-        grid.points_in_box(&column(e0[1] - depth, e0[1]), &mut patch0);
-        let n0 = self.patch_normal(&patch0, axes).ok_or(Settle::Patch)?;
+        let [patch0, patch1] = patches;
+        grid.points_in_box(&column(e0[1] - depth, e0[1]), patch0);
+        let n0 = self.patch_normal(patch0, axes).ok_or(Settle::Patch)?;
         // The closing axis must lie in each patch's friction cone (a part of
         // the force-closure test below): most seeds fail here, before the
         // second patch is gathered.
@@ -64,8 +69,8 @@ impl Context<'_> {
         if !self.cone.contains(n0, closing) {
             return Err(Settle::ForceClosure);
         }
-        grid.points_in_box(&column(e1[1], e1[1] + depth), &mut patch1);
-        let n1 = self.patch_normal(&patch1, axes).ok_or(Settle::Patch)?;
+        grid.points_in_box(&column(e1[1], e1[1] + depth), patch1);
+        let n1 = self.patch_normal(patch1, axes).ok_or(Settle::Patch)?;
         if !self.cone.contains(scale(n1, -1.0), closing) {
             return Err(Settle::ForceClosure);
         }
@@ -73,19 +78,19 @@ impl Context<'_> {
             patch1.iter().fold([0.0; 3], |acc, (q, _)| add(acc, *q)),
             1.0 / patch1.len() as f64,
         );
-        let (q0, s0) = nearest_across(&patch0, centroid1).ok_or(Settle::Patch)?;
-        let (q1, s1) = nearest_across(&patch1, q0).ok_or(Settle::Patch)?;
+        let (q0, s0) = nearest_across(patch0, centroid1).ok_or(Settle::Patch)?;
+        let (q1, s1) = nearest_across(patch1, q0).ok_or(Settle::Patch)?;
         if !antipodal(self.cone, q0, n0, q1, n1, closing) {
             return Err(Settle::ForceClosure);
         }
         let (o0, o1) = (self.object_index(s0), self.object_index(s1));
         let centre = 0.5 * (e0[1] + e1[1]);
-        let score = self
-            .pads
-            .probability(to_frame(axes, self.shifts.get(o0)), q0[0] - x, q0[2] - z)
-            * self
-                .pads
-                .probability(to_frame(axes, self.shifts.get(o1)), q1[0] - x, q1[2] - z);
+        let score =
+            self.pads
+                .probability(to_frame(axes, self.shifts.get(o0)), q0[0] - x, q0[2] - z)
+                * self
+                    .pads
+                    .probability(to_frame(axes, self.shifts.get(o1)), q1[0] - x, q1[2] - z);
         let tcp_hand = [x, centre, z];
         let on_pad = |patch: &[(Vec3, usize)]| {
             let sum = patch.iter().fold([0.0; 3], |acc, (q, _)| add(acc, *q));
@@ -96,7 +101,7 @@ impl Context<'_> {
             * self.stability.factor(
                 axes,
                 from_frame(axes, tcp_hand),
-                [on_pad(&patch0), on_pad(&patch1)],
+                [on_pad(patch0), on_pad(patch1)],
             );
         let cell = self.options.merge_distance.max(1e-4);
         Ok(Candidate {
