@@ -98,7 +98,7 @@ impl KdTree {
             index: usize::MAX,
             dist_sq: f64::INFINITY,
         };
-        self.nearest_in(0, &query, &mut best);
+        self.nearest_in(0, &query, &|_| true, &mut best);
         best
     }
 
@@ -110,7 +110,23 @@ impl KdTree {
             index: usize::MAX,
             dist_sq: max_distance * max_distance,
         };
-        self.nearest_in(0, &query, &mut best);
+        self.nearest_in(0, &query, &|_| true, &mut best);
+        (best.index != usize::MAX).then_some(best)
+    }
+
+    /// As [`KdTree::nearest_within`], among only the points whose index (in
+    /// the slice the tree was built from) passes `keep`.
+    pub fn nearest_within_where(
+        &self,
+        query: [f64; 3],
+        max_distance: f64,
+        keep: impl Fn(usize) -> bool,
+    ) -> Option<Neighbour> {
+        let mut best = Neighbour {
+            index: usize::MAX,
+            dist_sq: max_distance * max_distance,
+        };
+        self.nearest_in(0, &query, &keep, &mut best);
         (best.index != usize::MAX).then_some(best)
     }
 
@@ -151,12 +167,18 @@ impl KdTree {
         }
     }
 
-    fn nearest_in(&self, node: usize, q: &[f64; 3], best: &mut Neighbour) {
+    fn nearest_in(
+        &self,
+        node: usize,
+        q: &[f64; 3],
+        keep: &impl Fn(usize) -> bool,
+        best: &mut Neighbour,
+    ) {
         let n = self.nodes[node];
         if n.axis == LEAF {
             for j in n.start as usize..n.end as usize {
                 let d = dist_sq(&self.points[j], q);
-                if d < best.dist_sq {
+                if d < best.dist_sq && keep(self.indices[j] as usize) {
                     *best = Neighbour {
                         index: self.indices[j] as usize,
                         dist_sq: d,
@@ -171,9 +193,9 @@ impl KdTree {
         } else {
             (n.right, n.left)
         };
-        self.nearest_in(near as usize, q, best);
+        self.nearest_in(near as usize, q, keep, best);
         if diff * diff < best.dist_sq {
-            self.nearest_in(far as usize, q, best);
+            self.nearest_in(far as usize, q, keep, best);
         }
     }
 
@@ -485,6 +507,25 @@ mod tests {
                 .filter(|&(_, d)| d <= radius * radius)
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             let found = tree.nearest_within(q, radius);
+            assert_eq!(found.map(|n| n.index), brute.map(|b| b.0));
+        }
+    }
+
+    #[test]
+    fn nearest_within_where_agrees_with_brute_force() {
+        let points = random_points(2000, 23);
+        let tree = KdTree::build(&points).unwrap();
+        for (i, q) in random_points(200, 24).into_iter().enumerate() {
+            let radius = 0.05 + 0.1 * (i % 5) as f64;
+            let keep = |j: usize| j % 7 == i % 7;
+            let brute = points
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| keep(j))
+                .map(|(j, p)| (j, dist_sq(p, &q)))
+                .filter(|&(_, d)| d <= radius * radius)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let found = tree.nearest_within_where(q, radius, keep);
             assert_eq!(found.map(|n| n.index), brute.map(|b| b.0));
         }
     }

@@ -174,13 +174,14 @@ pub fn surface_overhang(
         .map(|t| rigid_parts(t, "transforms"))
         .collect::<Result<Vec<_>>>()?;
     let ball = model.radius + test.band.1;
+    let near_model = NearModel::new(&model.points, test.band.1);
     Ok(parts
         .par_iter()
         .map(|(rotation, translation)| {
             let centre = add(apply(rotation, model.centre), *translation);
             let inverse = transpose(rotation);
             let mut counts = Overhang::default();
-            let (mut near, mut edge) = (Vec::new(), Vec::new());
+            let mut near = Vec::new();
             scene
                 .tree()
                 .within_radius_unordered(centre, ball, &mut near);
@@ -188,8 +189,12 @@ pub fn surface_overhang(
             for nb in near {
                 // Into the model frame: the rotation's transpose undoes it.
                 let q = apply(&inverse, sub(scene.points()[nb.index], *translation));
+                // Most points of the ball are far from the surface: a grid
+                // lookup rules them out before the (bounded) tree search.
+                if !near_model.may_hold(q) {
+                    continue;
+                }
                 let n = apply(&inverse, scene.normals()[nb.index]);
-                // Bounded: most points of the ball are far from the surface.
                 let Some(nearest) = model.tree.nearest_within(q, test.band.1) else {
                     continue;
                 };
@@ -208,13 +213,9 @@ pub fn surface_overhang(
                 // puts the nearest of all round the corner every time). Not
                 // any agreeing one: on a rounded edge some tangent plane
                 // passes near every point hovering over it.
-                model
-                    .tree
-                    .within_radius_unordered(q, test.band.1, &mut edge);
-                let agreeing = edge
-                    .iter()
-                    .filter(|e| dot(n, model.normals[e.index]) > test.normal_cos)
-                    .min_by(|a, b| a.dist_sq.total_cmp(&b.dist_sq));
+                let agreeing = model.tree.nearest_within_where(q, test.band.1, |i| {
+                    dot(n, model.normals[i]) > test.normal_cos
+                });
                 let Some(e) = agreeing else {
                     continue;
                 };
@@ -233,6 +234,84 @@ pub fn surface_overhang(
             counts
         })
         .collect())
+}
+
+/// The cells (model frame, edge `reach`) that may hold a point within
+/// `reach` of some model point: those of the model's points and their 26
+/// neighbours. A point farther than one cell from every model point's cell is
+/// more than `reach` away along some axis.
+struct NearModel {
+    origin: [f64; 3],
+    cell: f64,
+    dims: [usize; 3],
+    marked: Vec<bool>,
+}
+
+impl NearModel {
+    fn new(points: &[[f64; 3]], reach: f64) -> Self {
+        let mut origin = [f64::INFINITY; 3];
+        let mut top = [f64::NEG_INFINITY; 3];
+        for p in points {
+            for k in 0..3 {
+                origin[k] = origin[k].min(p[k] - reach);
+                top[k] = top[k].max(p[k] + reach);
+            }
+        }
+        let dims = [0, 1, 2].map(|k| ((top[k] - origin[k]) / reach).floor() as usize + 1);
+        let mut grid = Self {
+            origin,
+            cell: reach,
+            dims,
+            marked: vec![false; dims[0] * dims[1] * dims[2]],
+        };
+        let mut occupied = vec![false; grid.marked.len()];
+        for p in points {
+            if let Some(c) = grid.cell_of(*p) {
+                occupied[grid.flat(c)] = true;
+            }
+        }
+        // Model points lie at least one cell inside the grid, so the
+        // neighbours of an occupied cell are in it.
+        for x in 1..dims[0] - 1 {
+            for y in 1..dims[1] - 1 {
+                for z in 1..dims[2] - 1 {
+                    if !occupied[grid.flat([x, y, z])] {
+                        continue;
+                    }
+                    for i in x - 1..=x + 1 {
+                        for j in y - 1..=y + 1 {
+                            for k in z - 1..=z + 1 {
+                                let at = grid.flat([i, j, k]);
+                                grid.marked[at] = true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        grid
+    }
+
+    fn cell_of(&self, q: [f64; 3]) -> Option<[usize; 3]> {
+        let mut c = [0; 3];
+        for k in 0..3 {
+            let f = ((q[k] - self.origin[k]) / self.cell).floor();
+            if !(f >= 0.0 && f < self.dims[k] as f64) {
+                return None;
+            }
+            c[k] = f as usize;
+        }
+        Some(c)
+    }
+
+    fn flat(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+    }
+
+    /// False only where no model point can be within `reach` of `q`.
+    fn may_hold(&self, q: [f64; 3]) -> bool {
+        self.cell_of(q).is_some_and(|c| self.marked[self.flat(c)])
+    }
 }
 
 #[cfg(test)]
@@ -323,6 +402,30 @@ mod tests {
         }
         let counts = overhang_of((points, normals), pose([0.0, 0.0, 1.0], 0.0, [0.0; 3]));
         assert_eq!(counts.overhanging, 0, "{counts:?}");
+    }
+
+    #[test]
+    fn the_near_model_grid_never_rules_out_a_point_within_reach() {
+        let (points, _) = small_box();
+        let reach = 0.015;
+        let grid = NearModel::new(&points, reach);
+        let tree = KdTree::build(&points).unwrap();
+        let mut ruled_out = 0;
+        for i in 0..40 {
+            for j in 0..40 {
+                for k in 0..40 {
+                    let q = [
+                        -0.08 + 0.004 * i as f64,
+                        -0.08 + 0.004 * j as f64,
+                        -0.08 + 0.004 * k as f64,
+                    ];
+                    let near = tree.nearest_within(q, reach).is_some();
+                    assert!(!near || grid.may_hold(q), "{q:?}");
+                    ruled_out += usize::from(!grid.may_hold(q));
+                }
+            }
+        }
+        assert!(ruled_out > 20000, "{ruled_out}");
     }
 
     #[test]
