@@ -33,6 +33,7 @@ use crate::error::{Result, SpectralError};
 use crate::icp::{validate_cloud, SceneIndex};
 use crate::kdtree::KdTree;
 use crate::rigid::{add, apply, dot, norm, rigid_parts, scale, sub, transpose, Transform};
+use crate::voxel::VoxelGridSpec;
 
 /// A model's surface indexed once in its own frame, for the overhang test of
 /// many poses.
@@ -174,7 +175,7 @@ pub fn surface_overhang(
         .map(|t| rigid_parts(t, "transforms"))
         .collect::<Result<Vec<_>>>()?;
     let ball = model.radius + test.band.1;
-    let near_model = NearModel::new(&model.points, test.band.1);
+    let near_model = NearModel::new(&model.points, test.band.1)?;
     Ok(parts
         .par_iter()
         .map(|(rotation, translation)| {
@@ -241,76 +242,47 @@ pub fn surface_overhang(
 /// neighbours. A point farther than one cell from every model point's cell is
 /// more than `reach` away along some axis.
 struct NearModel {
-    origin: [f64; 3],
-    cell: f64,
-    dims: [usize; 3],
+    grid: VoxelGridSpec,
     marked: Vec<bool>,
 }
 
 impl NearModel {
-    fn new(points: &[[f64; 3]], reach: f64) -> Self {
-        let mut origin = [f64::INFINITY; 3];
-        let mut top = [f64::NEG_INFINITY; 3];
-        for p in points {
-            for k in 0..3 {
-                origin[k] = origin[k].min(p[k] - reach);
-                top[k] = top[k].max(p[k] + reach);
-            }
-        }
-        let dims = [0, 1, 2].map(|k| ((top[k] - origin[k]) / reach).floor() as usize + 1);
-        let mut grid = Self {
-            origin,
-            cell: reach,
-            dims,
-            marked: vec![false; dims[0] * dims[1] * dims[2]],
-        };
-        let mut occupied = vec![false; grid.marked.len()];
+    fn new(points: &[[f64; 3]], reach: f64) -> Result<Self> {
+        // One empty cell on every side: the neighbours of an occupied cell
+        // are in the grid.
+        let grid = VoxelGridSpec::covering(points, reach, 1)?;
+        let mut occupied = vec![false; grid.len()];
         for p in points {
             if let Some(c) = grid.cell_of(*p) {
-                occupied[grid.flat(c)] = true;
+                occupied[grid.linear_index(c)] = true;
             }
         }
-        // Model points lie at least one cell inside the grid, so the
-        // neighbours of an occupied cell are in it.
-        for x in 1..dims[0] - 1 {
-            for y in 1..dims[1] - 1 {
-                for z in 1..dims[2] - 1 {
-                    if !occupied[grid.flat([x, y, z])] {
+        let mut marked = vec![false; grid.len()];
+        let [nx, ny, nz] = grid.shape;
+        for x in 1..nx - 1 {
+            for y in 1..ny - 1 {
+                for z in 1..nz - 1 {
+                    if !occupied[grid.linear_index([x, y, z])] {
                         continue;
                     }
                     for i in x - 1..=x + 1 {
                         for j in y - 1..=y + 1 {
                             for k in z - 1..=z + 1 {
-                                let at = grid.flat([i, j, k]);
-                                grid.marked[at] = true;
+                                marked[grid.linear_index([i, j, k])] = true;
                             }
                         }
                     }
                 }
             }
         }
-        grid
-    }
-
-    fn cell_of(&self, q: [f64; 3]) -> Option<[usize; 3]> {
-        let mut c = [0; 3];
-        for k in 0..3 {
-            let f = ((q[k] - self.origin[k]) / self.cell).floor();
-            if !(f >= 0.0 && f < self.dims[k] as f64) {
-                return None;
-            }
-            c[k] = f as usize;
-        }
-        Some(c)
-    }
-
-    fn flat(&self, c: [usize; 3]) -> usize {
-        (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+        Ok(Self { grid, marked })
     }
 
     /// False only where no model point can be within `reach` of `q`.
     fn may_hold(&self, q: [f64; 3]) -> bool {
-        self.cell_of(q).is_some_and(|c| self.marked[self.flat(c)])
+        self.grid
+            .cell_of(q)
+            .is_some_and(|c| self.marked[self.grid.linear_index(c)])
     }
 }
 
@@ -408,7 +380,7 @@ mod tests {
     fn the_near_model_grid_never_rules_out_a_point_within_reach() {
         let (points, _) = small_box();
         let reach = 0.015;
-        let grid = NearModel::new(&points, reach);
+        let grid = NearModel::new(&points, reach).unwrap();
         let tree = KdTree::build(&points).unwrap();
         let mut ruled_out = 0;
         for i in 0..40 {
