@@ -12,9 +12,9 @@
 use rayon::prelude::*;
 
 use crate::error::{Result, SpectralError};
-use crate::icp::validate_points;
+use crate::icp::validate_cloud;
 use crate::kdtree::{check_finite, KdTree, Neighbour};
-use crate::rigid::{dot, norm, sub};
+use crate::rigid::{dot, sub};
 
 /// Disc radius per median nearest-sample spacing: for samples spread at
 /// random over the area, discs this large leave about 1% of it uncovered
@@ -43,22 +43,7 @@ impl SampledSurface {
     /// Errors: empty or non-finite points, normals that do not match them, a
     /// zero or non-finite normal, a radius that is not finite and >= 0.
     pub fn new(points: &[[f64; 3]], normals: &[[f64; 3]], radius: Option<f64>) -> Result<Self> {
-        validate_points(points, "surface points")?;
-        check_finite(normals, "surface normals")?;
-        if normals.len() != points.len() {
-            return Err(SpectralError::ShapeMismatch {
-                what: "surface normals",
-                expected: format!("{} normals (one per point)", points.len()),
-                got: format!("{} normals", normals.len()),
-            });
-        }
-        if normals.iter().any(|n| dot(*n, *n) == 0.0) {
-            return Err(SpectralError::OutOfRange {
-                what: "surface normals",
-                accepted: "non-zero vectors".into(),
-                got: "a zero normal".into(),
-            });
-        }
+        let normals = validate_cloud(points, normals, "surface points", "surface normals")?;
         if let Some(r) = radius {
             if !(r.is_finite() && r >= 0.0) {
                 return Err(SpectralError::OutOfRange {
@@ -70,13 +55,6 @@ impl SampledSurface {
         }
         let tree = KdTree::build(points)?;
         let radius = radius.unwrap_or_else(|| COVERAGE_PER_SPACING * median_spacing(&tree, points));
-        let normals = normals
-            .iter()
-            .map(|n| {
-                let l = norm(*n);
-                [n[0] / l, n[1] / l, n[2] / l]
-            })
-            .collect();
         Ok(Self {
             tree,
             points: points.to_vec(),
