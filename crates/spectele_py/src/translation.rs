@@ -139,11 +139,11 @@ impl TranslationSearch {
         py: Python<'_>,
         scene_points: PyReadonlyArray2<'_, f64>,
         resolution: f64,
-        margin: f64,
+        model_radius: f64,
     ) -> PyResult<Self> {
         let points = triples(py, &scene_points, "scene points")?;
         let search = run_released(py, || {
-            spectral_core::pose_search::TranslationSearch::new(&points, resolution, margin)
+            spectral_core::pose_search::TranslationSearch::new(&points, resolution, model_radius)
         })?;
         Ok(Self { search })
     }

@@ -112,11 +112,13 @@ pub fn phase_correlate(scene: &VoxelSpectrum, model: &VoxelSpectrum) -> Result<T
 
 /// The `count` best translations (see [`translation_peaks`]) of a model
 /// against a precomputed scene spectrum, best first.
+/// Only shifts `within` the bounds (all when None) are peaks.
 pub fn phase_correlate_peaks(
     scene: &VoxelSpectrum,
     model: &VoxelSpectrum,
     count: usize,
     min_separation: usize,
+    within: Option<&ShiftBounds>,
 ) -> Result<Vec<TranslationPeak>> {
     check_compatible(&scene.spec, &model.spec)?;
     let mut delta = correlation_surface(&scene.plan, &scene.spectrum, &model.spectrum)?;
@@ -126,6 +128,7 @@ pub fn phase_correlate_peaks(
         scene.spec.resolution,
         count,
         min_separation,
+        within,
     );
     scene.plan.recycle_real(delta);
     peaks
@@ -219,19 +222,7 @@ pub fn translation_peak(
     resolution: f64,
 ) -> Result<TranslationPeak> {
     let spec = VoxelGridSpec::new([0.0; 3], resolution, shape)?;
-    if delta.len() != spec.len() {
-        return Err(SpectralError::ShapeMismatch {
-            what: "correlation surface",
-            expected: format!("{} values for shape {shape:?}", spec.len()),
-            got: format!("{} values", delta.len()),
-        });
-    }
-    if let Some(index) = crate::fft3::first_non_finite(delta) {
-        return Err(SpectralError::NonFinite {
-            what: "correlation surface",
-            index,
-        });
-    }
+    check_surface(delta, &spec)?;
     // Largest value, first index on ties (so the result is deterministic).
     let (best, delta_max) = delta
         .par_chunks(PEAK_CHUNK)
@@ -258,23 +249,54 @@ pub fn translation_peak(
     Ok(refined_peak(delta, &spec, best, delta_max))
 }
 
+/// A correlation surface must fill its grid with finite values.
+fn check_surface(delta: &[f64], spec: &VoxelGridSpec) -> Result<()> {
+    if delta.len() != spec.len() {
+        return Err(SpectralError::ShapeMismatch {
+            what: "correlation surface",
+            expected: format!("{} values for shape {:?}", spec.len(), spec.shape),
+            got: format!("{} values", delta.len()),
+        });
+    }
+    if let Some(index) = crate::fft3::first_non_finite(delta) {
+        return Err(SpectralError::NonFinite {
+            what: "correlation surface",
+            index,
+        });
+    }
+    Ok(())
+}
+
+/// Inclusive range of signed shifts (voxels; a cyclic index `s >= n/2` reads
+/// as `s - n`) per axis.
+pub type ShiftBounds = [(i64, i64); 3];
+
 /// The `count` highest peaks of a correlation surface (see [`translation_peak`]),
 /// best first, each at least `min_separation` voxels (cyclic, per axis) from
 /// the ones before: in clutter the right shift is not always the highest.
-/// `delta` is used as scratch space (cells near each peak are cleared).
+/// Only shifts `within` the bounds (all when None) count. `delta` is used as
+/// scratch space (cells near each peak and outside the bounds are cleared).
+/// Errors: as [`translation_peak`], and bounds that hold no cell.
 pub fn translation_peaks(
     delta: &mut [f64],
     shape: [usize; 3],
     resolution: f64,
     count: usize,
     min_separation: usize,
+    within: Option<&ShiftBounds>,
 ) -> Result<Vec<TranslationPeak>> {
-    let first = translation_peak(delta, shape, resolution)?;
     let spec = VoxelGridSpec::new([0.0; 3], resolution, shape)?;
-    let mut peaks = vec![first];
+    check_surface(delta, &spec)?;
+    if let Some(bounds) = within {
+        clear_outside(delta, &spec, bounds);
+    }
+    let mut peaks: Vec<TranslationPeak> = Vec::with_capacity(count);
     while peaks.len() < count {
-        clear_around(delta, &spec, peaks[peaks.len() - 1].index, min_separation);
-        // Serial: this runs inside the per-candidate parallel loop.
+        if let Some(last) = peaks.last() {
+            clear_around(delta, &spec, last.index, min_separation);
+        }
+        // Serial: this runs inside the per-candidate parallel loop. Largest
+        // value, first index on ties (so the result is deterministic).
         let (best, value) =
             delta.iter().enumerate().fold(
                 (0, f64::NEG_INFINITY),
@@ -285,7 +307,50 @@ pub fn translation_peaks(
         }
         peaks.push(refined_peak(delta, &spec, best, value));
     }
+    if peaks.is_empty() && count > 0 {
+        return Err(SpectralError::OutOfRange {
+            what: "shift bounds",
+            accepted: format!("bounds that hold at least one shift of the grid {shape:?}"),
+            got: format!("{within:?}"),
+        });
+    }
     Ok(peaks)
+}
+
+/// Sets the cells whose shift lies outside `bounds` to -inf.
+fn clear_outside(delta: &mut [f64], spec: &VoxelGridSpec, bounds: &ShiftBounds) {
+    let allowed: [Vec<bool>; 3] = std::array::from_fn(|axis| {
+        let n = spec.shape[axis];
+        let (lo, hi) = bounds[axis];
+        (0..n)
+            .map(|s| {
+                let signed = if 2 * s >= n {
+                    s as i64 - n as i64
+                } else {
+                    s as i64
+                };
+                (lo..=hi).contains(&signed)
+            })
+            .collect()
+    });
+    let [_, ny, nz] = spec.shape;
+    for (x, slab) in delta.chunks_exact_mut(ny * nz).enumerate() {
+        if !allowed[0][x] {
+            slab.fill(f64::NEG_INFINITY);
+            continue;
+        }
+        for (y, row) in slab.chunks_exact_mut(nz).enumerate() {
+            if !allowed[1][y] {
+                row.fill(f64::NEG_INFINITY);
+                continue;
+            }
+            for (v, &keep) in row.iter_mut().zip(&allowed[2]) {
+                if !keep {
+                    *v = f64::NEG_INFINITY;
+                }
+            }
+        }
+    }
 }
 
 /// Sets the cells within `radius` (cyclic, per axis) of `centre` to -inf.
@@ -371,13 +436,35 @@ mod tests {
         delta[spec.linear_index([1, 2, 3])] = 0.9;
         delta[spec.linear_index([1, 2, 4])] = 0.8; // beside the first: suppressed
         delta[spec.linear_index([6, 5, 0])] = 0.7; // wraps to a shift of (-2, -3, 0)
-        let peaks = translation_peaks(&mut delta, shape, 0.5, 3, 1).unwrap();
+        let peaks = translation_peaks(&mut delta, shape, 0.5, 3, 1, None).unwrap();
         assert_eq!(peaks.len(), 3);
         assert_eq!(peaks[0].index, [1, 2, 3]);
         assert_eq!(peaks[1].index, [6, 5, 0]);
         assert_eq!(peaks[1].delta_max, 0.7);
         assert_eq!(peaks[1].shift_voxels, [-2.0, -3.0, 0.0]);
         assert!(peaks[2].delta_max <= 0.7);
+    }
+
+    #[test]
+    fn translation_peaks_keep_within_their_bounds() {
+        let shape = [8, 8, 8];
+        let spec = VoxelGridSpec::new([0.0; 3], 0.5, shape).unwrap();
+        let mut delta = vec![0.0; spec.len()];
+        delta[spec.linear_index([1, 2, 3])] = 0.9; // shift (1, 2, 3): x out of bounds
+        delta[spec.linear_index([6, 5, 0])] = 0.7; // shift (-2, -3, 0): inside
+        let bounds = [(-3, 0), (-4, 3), (0, 3)];
+        let peaks = translation_peaks(&mut delta, shape, 0.5, 2, 1, Some(&bounds)).unwrap();
+        assert_eq!(peaks[0].index, [6, 5, 0]);
+        for p in &peaks {
+            for (axis, &(lo, hi)) in bounds.iter().enumerate() {
+                let s = p.index[axis] as i64;
+                let signed = if 2 * s >= 8 { s - 8 } else { s };
+                assert!((lo..=hi).contains(&signed), "{p:?}");
+            }
+        }
+        let nowhere = [(5, 6), (0, 0), (0, 0)];
+        let mut delta = vec![0.0; spec.len()];
+        assert!(translation_peaks(&mut delta, shape, 0.5, 1, 1, Some(&nowhere)).is_err());
     }
 
     #[test]

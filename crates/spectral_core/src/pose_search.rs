@@ -10,14 +10,21 @@ use rayon::prelude::*;
 
 use crate::error::{Result, SpectralError};
 use crate::euler::Matrix3;
-use crate::phase_correlation::{phase_correlate_peaks, VoxelSpectrum};
+use crate::phase_correlation::{phase_correlate_peaks, ShiftBounds, VoxelSpectrum};
 use crate::voxel::{voxelize, VoxelGridSpec};
+
+/// A model's centroid may lie this many model radii outside the scene's
+/// bounding box: a partly scanned object's centroid can lie past its scanned
+/// points (the far side of an object at the edge of the heap).
+pub const CENTROID_OUTSIDE: f64 = 0.5;
 
 /// The scene's grid and spectrum, ready for many rotated models.
 #[derive(Debug)]
 pub struct TranslationSearch {
     scene: VoxelSpectrum,
     spec: VoxelGridSpec,
+    /// The shifts that put the model's centroid within reach of the scene.
+    bounds: ShiftBounds,
 }
 
 /// One rotation candidate with the translation phase correlation found for it.
@@ -32,21 +39,46 @@ pub struct PlacedCandidate {
 }
 
 impl TranslationSearch {
-    /// Grids the scene at `resolution` metres, on a grid that holds the scene with
-    /// a margin of `margin` metres on every side (at least the model's radius, so
-    /// that a model placed anywhere in the scene does not wrap around).
-    pub fn new(scene_points: &[[f64; 3]], resolution: f64, margin: f64) -> Result<Self> {
-        if !(margin.is_finite() && margin >= 0.0) {
+    /// Grids the scene at `resolution` metres for a model of bounding radius
+    /// `model_radius` (metres, about its centroid). Only placements whose
+    /// centroid lies within [`CENTROID_OUTSIDE`] radii of the scene's bounding
+    /// box are searched. The FFT makes the correlation cyclic; for those
+    /// placements no wrapped part of the model reaches the scene when the grid
+    /// spans the box plus the radius plus that reach, half of it on each side:
+    /// a smaller grid than padding a whole radius on each side.
+    pub fn new(scene_points: &[[f64; 3]], resolution: f64, model_radius: f64) -> Result<Self> {
+        if !(model_radius.is_finite() && model_radius >= 0.0) {
             return Err(SpectralError::OutOfRange {
-                what: "grid margin",
+                what: "model radius",
                 accepted: "a finite length >= 0 (metres)".into(),
-                got: margin.to_string(),
+                got: model_radius.to_string(),
             });
         }
-        let padding = (margin / resolution).ceil() as usize + 1;
-        let spec = VoxelGridSpec::covering_fft(scene_points, resolution, padding)?;
+        let outside = CENTROID_OUTSIDE * model_radius;
+        let padding = ((model_radius + outside) / (2.0 * resolution)).ceil() as usize + 1;
+        let box_spec = VoxelGridSpec::covering(scene_points, resolution, padding)?;
+        // The model itself must fit the grid, however small the scene.
+        let least = (2.0 * model_radius / resolution).ceil() as usize + 2;
+        let spec = VoxelGridSpec::new(
+            box_spec.origin,
+            resolution,
+            box_spec.shape.map(|n| n.max(least)),
+        )?
+        .fft_friendly()?;
         let scene = VoxelSpectrum::new(&voxelize(scene_points, &spec)?)?;
-        Ok(Self { scene, spec })
+        let (lo, hi) = bounding_box(scene_points);
+        let bounds = std::array::from_fn(|a| {
+            let centre = spec.origin[a] + 0.5 * resolution * spec.shape[a] as f64;
+            (
+                ((lo[a] - outside - centre) / resolution).floor() as i64,
+                ((hi[a] + outside - centre) / resolution).ceil() as i64,
+            )
+        });
+        Ok(Self {
+            scene,
+            spec,
+            bounds,
+        })
     }
 
     /// The grid the scene was placed on.
@@ -103,7 +135,13 @@ impl TranslationSearch {
                     .map(|p| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]])
                     .collect();
                 let model = VoxelSpectrum::new(&voxelize(&placed, &spec)?)?;
-                let found = phase_correlate_peaks(&self.scene, &model, peaks, min_separation)?;
+                let found = phase_correlate_peaks(
+                    &self.scene,
+                    &model,
+                    peaks,
+                    min_separation,
+                    Some(&self.bounds),
+                )?;
                 Ok(found
                     .into_iter()
                     .map(|peak| PlacedCandidate {
@@ -120,6 +158,18 @@ impl TranslationSearch {
 
 fn rotate(r: &Matrix3, p: &[f64; 3]) -> [f64; 3] {
     std::array::from_fn(|i| r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2])
+}
+
+fn bounding_box(points: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
+    points.iter().fold(
+        ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+        |(lo, hi), p| {
+            (
+                std::array::from_fn(|a| lo[a].min(p[a])),
+                std::array::from_fn(|a| hi[a].max(p[a])),
+            )
+        },
+    )
 }
 
 fn centroid(points: &[[f64; 3]]) -> [f64; 3] {
@@ -174,6 +224,35 @@ mod tests {
         assert!(placed[1].delta_max > placed[0].delta_max);
         for (found, truth) in placed[1].translation.iter().zip(t_true) {
             assert!((found - truth).abs() < 0.006, "{:?}", placed[1]);
+        }
+    }
+
+    #[test]
+    fn a_model_seen_from_above_only_is_placed_though_its_centroid_lies_below_the_scan() {
+        // The top 2.5 cm of the L shape (its taller arm): its centroid lies
+        // under the scanned box.
+        let model = l_shape(8000, 4);
+        let (lo, hi) = bounding_box(&model);
+        let cut = hi[2] - 0.025;
+        let t_true = [0.2, 0.1, -0.05];
+        let scene: Vec<[f64; 3]> = l_shape(8000, 5)
+            .into_iter()
+            .filter(|p| p[2] > cut)
+            .map(|p| [p[0] + t_true[0], p[1] + t_true[1], p[2] + t_true[2]])
+            .collect();
+        assert!(centroid(&model)[2] < cut && lo[2] < cut);
+        let radius = model
+            .iter()
+            .map(|p| {
+                let c = centroid(&model);
+                (0..3).map(|a| (p[a] - c[a]).powi(2)).sum::<f64>().sqrt()
+            })
+            .fold(0.0, f64::max);
+        let search = TranslationSearch::new(&scene, 0.004, radius).unwrap();
+        let identity = zyz_to_matrix(0.0, 0.0, 0.0);
+        let placed = search.place(&model, &[identity]).unwrap();
+        for (found, truth) in placed[0].translation.iter().zip(t_true) {
+            assert!((found - truth).abs() < 0.006, "{:?}", placed[0]);
         }
     }
 
