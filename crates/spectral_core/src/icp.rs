@@ -27,7 +27,7 @@
 use rayon::prelude::*;
 
 use crate::error::{Result, SpectralError};
-use crate::kdtree::{check_finite, KdTree};
+use crate::kdtree::{check_finite, KdTree, Neighbour};
 use crate::rigid::*;
 
 /// Smallest cosine between a rotated model normal and a scene normal for the
@@ -37,6 +37,9 @@ pub const NORMAL_AGREEMENT: f64 = 0.5;
 /// With `shrink`, the correspondence distance is halved down to this fraction
 /// of [`IcpOptions::max_correspondence_distance`].
 pub const SHRINK_FLOOR_FRACTION: f64 = 0.25;
+
+/// A model point without a scene match in the last pass.
+const NO_MATCH: u32 = u32::MAX;
 
 /// Normals shorter than this cannot be normalised.
 const MIN_NORMAL_LENGTH: f64 = 1e-12;
@@ -239,10 +242,14 @@ fn run_icp(
         points: scene_points,
         normals: scene_normals,
     };
-    let pairs = |rotation: &[[f64; 3]; 3], translation, centre, distance| {
+    // Each model point's match of the last pass: a pose moves little from
+    // one iteration to the next, so it bounds the next search tightly.
+    let mut matches = vec![NO_MATCH; model_points.len()];
+    let mut pairs = |rotation: &[[f64; 3]; 3], translation, centre, distance| {
         scene.accumulate(
             model_points,
             model_normals,
+            &mut matches,
             rotation,
             translation,
             centre,
@@ -294,6 +301,9 @@ fn run_icp(
     }
 }
 
+/// A run of model points with their normals.
+type ModelChunk<'m> = (&'m [[f64; 3]], &'m [[f64; 3]]);
+
 /// The scene side of a correspondence search.
 struct Scene<'a> {
     tree: &'a KdTree,
@@ -336,21 +346,37 @@ impl Sums {
 impl Scene<'_> {
     /// Pairs every model point (under `R`, `t`) with its nearest scene point,
     /// keeps those within `distance` whose normals agree, and sums the
-    /// linearised point-to-plane system about `centre`.
+    /// linearised point-to-plane system about `centre`. `matches` holds each
+    /// point's nearest scene point of the last pass ([`NO_MATCH`]: none), the
+    /// search's first guess, and is updated.
+    #[allow(clippy::too_many_arguments)]
     fn accumulate(
         &self,
         model_points: &[[f64; 3]],
         model_normals: &[[f64; 3]],
+        matches: &mut [u32],
         rotation: &[[f64; 3]; 3],
         translation: [f64; 3],
         centre: [f64; 3],
         distance: f64,
     ) -> Sums {
-        let chunk_sums = |(points, normals): (&[[f64; 3]], &[[f64; 3]])| -> Sums {
+        let chunk_sums = |((points, normals), matches): (ModelChunk, &mut [u32])| -> Sums {
             let mut s = Sums::ZERO;
-            for (p, n) in points.iter().zip(normals) {
+            for ((p, n), last) in points.iter().zip(normals).zip(matches) {
                 let p = add(apply(rotation, *p), translation);
-                let Some(hit) = self.tree.nearest_within(p, distance) else {
+                let found = match *last {
+                    NO_MATCH => self.tree.nearest_within(p, distance),
+                    j => {
+                        let gap = sub(p, self.points[j as usize]);
+                        let guess = Neighbour {
+                            index: j as usize,
+                            dist_sq: dot(gap, gap),
+                        };
+                        self.tree.nearest_within_from(p, distance, guess)
+                    }
+                };
+                *last = found.map_or(NO_MATCH, |hit| hit.index as u32);
+                let Some(hit) = found else {
                     continue;
                 };
                 let nq = self.normals[hit.index];
@@ -375,11 +401,12 @@ impl Scene<'_> {
             let parts: Vec<Sums> = model_points
                 .par_chunks(CHUNK)
                 .zip(model_normals.par_chunks(CHUNK))
+                .zip(matches.par_chunks_mut(CHUNK))
                 .map(chunk_sums)
                 .collect();
             parts.iter().fold(Sums::ZERO, |acc, s| acc.add(s))
         } else {
-            chunk_sums((model_points, model_normals))
+            chunk_sums(((model_points, model_normals), matches))
         };
         for i in 0..6 {
             for j in 0..i {

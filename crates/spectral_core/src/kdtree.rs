@@ -130,6 +130,35 @@ impl KdTree {
         (best.index != usize::MAX).then_some(best)
     }
 
+    /// As [`KdTree::nearest_within`], starting from `guess`, a point known to
+    /// lie `guess.dist_sq` from `query` (e.g. last iteration's match): its
+    /// distance prunes the search from the start.
+    pub fn nearest_within_from(
+        &self,
+        query: [f64; 3],
+        max_distance: f64,
+        guess: Neighbour,
+    ) -> Option<Neighbour> {
+        let bound = max_distance * max_distance;
+        let mut best = if guess.dist_sq < bound {
+            guess
+        } else {
+            Neighbour {
+                index: usize::MAX,
+                dist_sq: bound,
+            }
+        };
+        self.nearest_in(0, &query, &|_| true, &mut best);
+        (best.index != usize::MAX).then_some(best)
+    }
+
+    /// Whether some point within `radius` of `query` (boundary included)
+    /// passes `accept` (given its index in the slice the tree was built
+    /// from); the search stops at the first.
+    pub fn any_within(&self, query: [f64; 3], radius: f64, accept: impl Fn(usize) -> bool) -> bool {
+        radius >= 0.0 && self.any_in(0, &query, radius * radius, &accept)
+    }
+
     /// The `min(k, len)` nearest points to `query`, nearest first.
     pub fn knn(&self, query: [f64; 3], k: usize) -> Vec<Neighbour> {
         let mut out = Vec::with_capacity(k.min(self.len()));
@@ -253,6 +282,28 @@ impl KdTree {
         if diff * diff <= r_sq {
             self.radius_in(far as usize, q, r_sq, out);
         }
+    }
+
+    fn any_in(
+        &self,
+        node: usize,
+        q: &[f64; 3],
+        r_sq: f64,
+        accept: &impl Fn(usize) -> bool,
+    ) -> bool {
+        let n = self.nodes[node];
+        if n.axis == LEAF {
+            return (n.start as usize..n.end as usize)
+                .any(|j| dist_sq(&self.points[j], q) <= r_sq && accept(self.indices[j] as usize));
+        }
+        let diff = q[n.axis as usize] - n.split;
+        let (near, far) = if diff < 0.0 {
+            (n.left, n.right)
+        } else {
+            (n.right, n.left)
+        };
+        self.any_in(near as usize, q, r_sq, accept)
+            || (diff * diff <= r_sq && self.any_in(far as usize, q, r_sq, accept))
     }
 }
 
@@ -528,5 +579,41 @@ mod tests {
             let found = tree.nearest_within_where(q, radius, keep);
             assert_eq!(found.map(|n| n.index), brute.map(|b| b.0));
         }
+    }
+
+    #[test]
+    fn a_search_from_any_guess_finds_the_nearest_within_reach() {
+        let points = random_points(2000, 25);
+        let tree = KdTree::build(&points).unwrap();
+        for (i, q) in random_points(200, 26).into_iter().enumerate() {
+            let radius = 0.05 + 0.1 * (i % 5) as f64;
+            // Guesses near and far, inside and outside the reach.
+            let j = (i * 37) % points.len();
+            let guess = Neighbour {
+                index: j,
+                dist_sq: dist_sq(&points[j], &q),
+            };
+            let found = tree.nearest_within_from(q, radius, guess);
+            assert_eq!(
+                found.map(|n| n.index),
+                tree.nearest_within(q, radius).map(|n| n.index)
+            );
+        }
+    }
+
+    #[test]
+    fn any_within_agrees_with_brute_force() {
+        let points = random_points(2000, 27);
+        let tree = KdTree::build(&points).unwrap();
+        for (i, q) in random_points(300, 28).into_iter().enumerate() {
+            let radius = 0.02 + 0.05 * (i % 4) as f64;
+            let accept = |j: usize| j % 11 == i % 11;
+            let brute = points
+                .iter()
+                .enumerate()
+                .any(|(j, p)| accept(j) && dist_sq(p, &q) <= radius * radius);
+            assert_eq!(tree.any_within(q, radius, accept), brute);
+        }
+        assert!(!tree.any_within(points[0], -1.0, |_| true));
     }
 }

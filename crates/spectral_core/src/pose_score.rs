@@ -241,19 +241,13 @@ impl<'a> Explains<'a> {
     }
 
     fn point(&self, p: [f64; 3], n: [f64; 3], normal_cos: f64) -> bool {
-        let normals = self.scene.normals();
+        let (normals, tree) = (self.scene.normals(), self.scene.tree());
         // The nearest point settles most cases; otherwise any point in range.
-        let nearest = self.scene.tree().nearest(p);
-        if nearest.dist_sq > self.radius * self.radius {
+        let Some(nearest) = tree.nearest_within(p, self.radius) else {
             return false;
-        }
+        };
         dot(n, normals[nearest.index]) > normal_cos
-            || self
-                .scene
-                .tree()
-                .within_radius(p, self.radius)
-                .iter()
-                .any(|q| dot(n, normals[q.index]) > normal_cos)
+            || tree.any_within(p, self.radius, |i| dot(n, normals[i]) > normal_cos)
     }
 }
 
