@@ -25,6 +25,9 @@ const RELATIVE_MAGNITUDE_FLOOR: f64 = 1e-10;
 /// Cells per rayon task in the peak search.
 const PEAK_CHUNK: usize = 1 << 14;
 
+/// Spectrum bins per rayon task in the normalisation of the cross power.
+const NORMALISE_CHUNK: usize = 1 << 12;
+
 /// A grid's spectrum computed once, with the spec it belongs to: the scene's
 /// spectrum is correlated against hundreds of rotated model grids, so its FFT
 /// must not be redone per model.
@@ -202,13 +205,20 @@ fn correlation_surface(plan: &Fft3Plan, f: &Spectrum3, g: &Spectrum3) -> Result<
         })
         .reduce(|| 0.0, f64::max);
     let floor_sq = max_sq * RELATIVE_MAGNITUDE_FLOOR * RELATIVE_MAGNITUDE_FLOOR;
-    cross.par_iter_mut().for_each(|c| {
-        let m = c.norm_sqr();
-        *c = if m > floor_sq && m > 0.0 {
-            *c / m.sqrt()
-        } else {
-            Complex64::new(0.0, 0.0)
-        };
+    // A plain loop over chunks, the scale chosen without a branch: the
+    // compiler vectorises the square roots and divisions (the dear part).
+    cross.par_chunks_mut(NORMALISE_CHUNK).for_each(|chunk| {
+        for c in chunk {
+            let m = c.norm_sqr();
+            let inverse = 1.0 / m.sqrt();
+            let scale = if m > floor_sq && m > 0.0 {
+                inverse
+            } else {
+                0.0
+            };
+            c.re *= scale;
+            c.im *= scale;
+        }
     });
     plan.inverse_owned(Spectrum3::from_parts(f.shape(), cross))
 }
@@ -275,7 +285,7 @@ pub type ShiftBounds = [(i64, i64); 3];
 /// best first, each at least `min_separation` voxels (cyclic, per axis) from
 /// the ones before: in clutter the right shift is not always the highest.
 /// Only shifts `within` the bounds (all when None) count. `delta` is used as
-/// scratch space (cells near each peak and outside the bounds are cleared).
+/// scratch space (cells near each peak are cleared).
 /// Errors: as [`translation_peak`], and bounds that hold no cell.
 pub fn translation_peaks(
     delta: &mut [f64],
@@ -287,9 +297,29 @@ pub fn translation_peaks(
 ) -> Result<Vec<TranslationPeak>> {
     let spec = VoxelGridSpec::new([0.0; 3], resolution, shape)?;
     check_surface(delta, &spec)?;
-    if let Some(bounds) = within {
-        clear_outside(delta, &spec, bounds);
+    let allowed: [Vec<usize>; 3] = std::array::from_fn(|axis| {
+        let n = shape[axis];
+        (0..n)
+            .filter(|&s| {
+                within.is_none_or(|bounds| {
+                    let signed = if 2 * s >= n {
+                        s as i64 - n as i64
+                    } else {
+                        s as i64
+                    };
+                    (bounds[axis].0..=bounds[axis].1).contains(&signed)
+                })
+            })
+            .collect()
+    });
+    if allowed.iter().any(|a| a.is_empty()) {
+        return Err(SpectralError::OutOfRange {
+            what: "shift bounds",
+            accepted: format!("bounds that hold at least one shift of the grid {shape:?}"),
+            got: format!("{within:?}"),
+        });
     }
+    let [_, ny, nz] = shape;
     let mut peaks: Vec<TranslationPeak> = Vec::with_capacity(count);
     while peaks.len() < count {
         if let Some(last) = peaks.last() {
@@ -297,60 +327,23 @@ pub fn translation_peaks(
         }
         // Serial: this runs inside the per-candidate parallel loop. Largest
         // value, first index on ties (so the result is deterministic).
-        let (best, value) =
-            delta.iter().enumerate().fold(
-                (0, f64::NEG_INFINITY),
-                |a, (i, &v)| if v > a.1 { (i, v) } else { a },
-            );
-        if !value.is_finite() {
-            break;
-        }
-        peaks.push(refined_peak(delta, &spec, best, value));
-    }
-    if peaks.is_empty() && count > 0 {
-        return Err(SpectralError::OutOfRange {
-            what: "shift bounds",
-            accepted: format!("bounds that hold at least one shift of the grid {shape:?}"),
-            got: format!("{within:?}"),
-        });
-    }
-    Ok(peaks)
-}
-
-/// Sets the cells whose shift lies outside `bounds` to -inf.
-fn clear_outside(delta: &mut [f64], spec: &VoxelGridSpec, bounds: &ShiftBounds) {
-    let allowed: [Vec<bool>; 3] = std::array::from_fn(|axis| {
-        let n = spec.shape[axis];
-        let (lo, hi) = bounds[axis];
-        (0..n)
-            .map(|s| {
-                let signed = if 2 * s >= n {
-                    s as i64 - n as i64
-                } else {
-                    s as i64
-                };
-                (lo..=hi).contains(&signed)
-            })
-            .collect()
-    });
-    let [_, ny, nz] = spec.shape;
-    for (x, slab) in delta.chunks_exact_mut(ny * nz).enumerate() {
-        if !allowed[0][x] {
-            slab.fill(f64::NEG_INFINITY);
-            continue;
-        }
-        for (y, row) in slab.chunks_exact_mut(nz).enumerate() {
-            if !allowed[1][y] {
-                row.fill(f64::NEG_INFINITY);
-                continue;
-            }
-            for (v, &keep) in row.iter_mut().zip(&allowed[2]) {
-                if !keep {
-                    *v = f64::NEG_INFINITY;
+        let mut best = (0, f64::NEG_INFINITY);
+        for &x in &allowed[0] {
+            for &y in &allowed[1] {
+                let row = (x * ny + y) * nz;
+                for &z in &allowed[2] {
+                    if delta[row + z] > best.1 {
+                        best = (row + z, delta[row + z]);
+                    }
                 }
             }
         }
+        if !best.1.is_finite() {
+            break;
+        }
+        peaks.push(refined_peak(delta, &spec, best.0, best.1));
     }
+    Ok(peaks)
 }
 
 /// Sets the cells within `radius` (cyclic, per axis) of `centre` to -inf.
