@@ -29,7 +29,9 @@ use super::grasp_set::{merge_and_sort, CellHasher, CellMap, Grasp};
 use super::gripper::ParallelJawGripper;
 use super::locomo::{LazySurfaceShifts, PadShifts};
 use super::vec3::{from_frame, to_frame, Vec3};
+mod approach_pair;
 mod options;
+mod palm_stop;
 mod seeds;
 mod settle;
 mod stability;
@@ -274,8 +276,8 @@ pub fn plan_grasps_among(
     let per_orientation: Vec<OrientationGrasps> = pairs
         .par_iter()
         .map_init(
-            || (HandFrameGrid::new(options.collision_cell), Vec::new()),
-            |(grid, projected), p| {
+            || (HandFrameGrid::new(options.collision_cell), Vec::new(), 0),
+            |(grid, projected, witness), p| {
                 fn points(m: &Begi, c: usize) -> &[usize] {
                     &m.point_indices[m.cell_start[c]..m.cell_start[c + 1]]
                 }
@@ -306,34 +308,19 @@ pub fn plan_grasps_among(
                             )
                         })
                         .flatten();
-                    let mirror = |(lo, hi): ([f64; 3], [f64; 3])| {
-                        ([-hi[0], lo[1], -hi[2]], [-lo[0], hi[1], -lo[2]])
-                    };
-                    let window = match (&direct, &turned) {
-                        (None, None) => continue,
-                        (Some(d), None) => d.window,
-                        (None, Some(t)) => mirror(t.window),
-                        (Some(d), Some(t)) => {
-                            let (tlo, thi) = mirror(t.window);
-                            let (dlo, dhi) = d.window;
-                            (
-                                [0, 1, 2].map(|i| dlo[i].min(tlo[i])),
-                                [0, 1, 2].map(|i| dhi[i].max(thi[i])),
-                            )
-                        }
-                    };
+                    if direct.is_none() && turned.is_none() {
+                        continue;
+                    }
                     projection.fill(context.scene);
                     let values = &projection.values;
-                    grid.rebuild_from(context.scene.len(), context.foreign, window, |i| {
+                    let hand = |i: usize| {
                         let [u, v, y] = values[i];
                         [c * v - s * u, y, c * u + s * v]
-                    });
-                    if let Some(d) = &direct {
-                        out[k] = context.grasps_of(grid, d);
-                    }
-                    if let Some(t) = &turned {
-                        grid.set_mirrored(true);
-                        out[k + half] = context.grasps_of(grid, t);
+                    };
+                    let [d, t] = context.grasps_of_pair(grid, witness, hand, direct, turned);
+                    out[k] = d;
+                    if half > 0 {
+                        out[k + half] = t;
                     }
                 }
                 out
@@ -543,7 +530,7 @@ impl Context<'_> {
             };
             for s in 0..slides {
                 let z = top - s as f64 * step;
-                if z < z_lo - 1e-12 {
+                if z < palm_stop::shallowest(*z_lo) {
                     break;
                 }
                 let mut slid = *seed;

@@ -146,17 +146,48 @@ impl Context<'_> {
     /// clearance short of the nearest scene point over its footprint (points already
     /// behind the corridor of the deepest pose do not count).
     pub(super) fn deepest(&self, grid: &HandFrameGrid, seed: &Candidate) -> f64 {
+        let footprint = self.palm_footprint(seed);
+        let nearest = grid.nearest_z(footprint.lo, footprint.hi, footprint.floor);
+        seed.tcp_hand[2].min(self.palm_stop(nearest))
+    }
+
+    /// What [`Context::deepest`] asks of the scene for `seed`.
+    pub(super) fn palm_footprint(&self, seed: &Candidate) -> PalmFootprint {
         let g = self.gripper;
         let [x, y, z_hi] = seed.tcp_hand;
         let [px, py, pz] = g.palm_size;
         let half_len = 0.5 * g.pad_length;
-        let floor = z_hi - half_len - pz - self.options.approach_distance;
-        let nearest = grid.nearest_z(
-            [x - 0.5 * px, y - 0.5 * py],
-            [x + 0.5 * px, y + 0.5 * py],
-            floor,
-        );
-        z_hi.min(nearest + half_len - self.options.palm_clearance.max(1e-6))
+        PalmFootprint {
+            lo: [x - 0.5 * px, y - 0.5 * py],
+            hi: [x + 0.5 * px, y + 0.5 * py],
+            floor: z_hi - half_len - pz - self.options.approach_distance,
+        }
+    }
+
+    /// The deepest TCP `z` the palm allows in front of a scene point at hand `z`
+    /// = `nearest` (non-decreasing in `nearest`).
+    pub(super) fn palm_stop(&self, nearest: f64) -> f64 {
+        nearest + 0.5 * self.gripper.pad_length - self.options.palm_clearance.max(1e-6)
+    }
+}
+
+/// The scene points that stop the palm of a seed: those over hand `x`, `y`
+/// in `[lo, hi]` with hand `z` at least `floor`.
+pub(super) struct PalmFootprint {
+    pub lo: [f64; 2],
+    pub hi: [f64; 2],
+    pub floor: f64,
+}
+
+impl PalmFootprint {
+    /// Whether hand-frame point `q` stops the palm.
+    #[inline]
+    pub fn holds(&self, q: Vec3) -> bool {
+        q[1] >= self.lo[1]
+            && q[1] <= self.hi[1]
+            && q[0] >= self.lo[0]
+            && q[0] <= self.hi[0]
+            && q[2] >= self.floor
     }
 }
 
