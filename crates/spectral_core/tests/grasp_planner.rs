@@ -383,3 +383,18 @@ fn seeds_that_settle_nowhere_are_not_reported_as_collisions() {
     assert!(reason.contains("no wrist pose settled"), "{reason}");
     assert!(!reason.contains("collide"), "{reason}");
 }
+
+#[test]
+fn one_slide_per_seed_gives_the_deepest_poses() {
+    let (points, normals) = box_surface([0.02, 0.0275, 0.05], [0.0, 0.0, 0.05], 5000, 5);
+    let gripper = ParallelJawGripper::pg70();
+    let options = GraspOptions {
+        max_slides: 1,
+        ..Default::default()
+    };
+    let plan = plan_grasps(&points, &normals, None, &gripper, &options).unwrap();
+    assert!(plan.grasps.len() > 10, "{:?} {:?}", plan.stats, plan.reason);
+    for g in &plan.grasps {
+        assert!(g.tcp.iter().all(|c| c.is_finite()));
+    }
+}

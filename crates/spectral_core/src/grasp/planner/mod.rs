@@ -526,7 +526,7 @@ impl Context<'_> {
                     .slide_step
                     .max((top - z_lo) / (slides - 1) as f64)
             } else {
-                f64::INFINITY
+                0.0
             };
             for s in 0..slides {
                 let z = top - s as f64 * step;

@@ -22,10 +22,6 @@ impl Context<'_> {
         hand: impl Fn(usize) -> Vec3,
         witness: &mut usize,
     ) -> bool {
-        // With one slide its depth is not the deepest pose's (see grasps_of).
-        if self.options.max_slides < 2 {
-            return false;
-        }
         let n = self.scene.len();
         approach.seeds.iter().all(|(seed, z_lo)| {
             let limit = shallowest(*z_lo);
