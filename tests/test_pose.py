@@ -131,6 +131,16 @@ def test_the_overhang_of_a_slid_pose_reaches_along_the_slide(objects) -> None:  
     assert np.abs(np.delete(reach[1], long_axis)).max() < 0.002
 
 
+def test_rod_like_models_refine_more_candidates(objects) -> None:  # type: ignore[no-untyped-def]
+    from spectele.pose.estimator import DEFAULT_REFINEMENTS, ROD_LIKE_REFINEMENTS
+
+    rod = reference_cloud(objects["phillips_screwdriver"], 5000, seed=0)
+    box = reference_cloud(objects["cracker_box"], 5000, seed=0)
+    assert st.PoseEstimator(rod).refine == ROD_LIKE_REFINEMENTS > DEFAULT_REFINEMENTS
+    assert st.PoseEstimator(box).refine == DEFAULT_REFINEMENTS
+    assert st.PoseEstimator(rod, refine=3).refine == 3
+
+
 def test_one_camera_view_of_an_isolated_object(objects) -> None:  # type: ignore[no-untyped-def]
     heap = Heap.generate(objects, names=["cracker_box"], seed=2)
     scan = scan_heap(heap.cell, ScanSettings(views=1), seed=2)

@@ -59,6 +59,14 @@ EXPLAINED_DISTANCE = 0.002
 NORMAL_COS = 0.7
 #: The default search voxel lets the model's thinnest extent span this many.
 SEARCH_VOXELS_ACROSS = 5
+#: Candidates refined by default, and for rod-like models (middle extent under
+#: ROD_LIKE times the longest, e.g. a screwdriver): a rod's EGI is a band of
+#: normals that every cylinder and box side of a heap also holds, so its right
+#: rotation ranks lower among the raw candidates (on the simulated heaps of
+#: benches/pose_accuracy.py, 24 found the screwdriver in 10 of 20 trials, 8 in 6).
+DEFAULT_REFINEMENTS = 8
+ROD_LIKE_REFINEMENTS = 24
+ROD_LIKE = 0.25
 #: Bandwidth of the regions' SO(3) correlations: a region holds one object or
 #: two, whose peaks stand out at a coarser grid (ICP takes the last degrees).
 REGION_BANDWIDTH = 16
@@ -150,7 +158,8 @@ class PoseEstimator:
     keeping ``translation_peaks`` translations for each, and over
     ``region_rotations`` rotations from each scene region the size of the
     object (0 turns regions off; see ``spectral_core::pose_regions``); ``refine`` of the
-    candidates are refined by ICP. ``field_of_view_deg`` (horizontal,
+    candidates are refined by ICP (default ``DEFAULT_REFINEMENTS``, or
+    ``ROD_LIKE_REFINEMENTS`` for rod-like models). ``field_of_view_deg`` (horizontal,
     vertical) is that of the cameras whose poses :meth:`estimate` is given,
     ``stereo_baseline`` the distance (m) from each such camera to the second
     view of its stereo pair along its x axis (0: single-view cameras); both
@@ -166,7 +175,7 @@ class PoseEstimator:
         search_voxel: float | None = None,
         rotation_candidates: int = 120,
         min_separation_deg: float = 8.0,
-        refine: int = 8,
+        refine: int | None = None,
         translation_peaks: int = 1,
         region_rotations: int = 5,
         field_of_view_deg: tuple[float, float] | None = None,
@@ -184,13 +193,17 @@ class PoseEstimator:
                 f"the model spans {extent:.4f} m, less than two voxels of {voxel_size} m: "
                 "give a finer voxel_size or a larger model"
             )
+        extents = _extents(model)
+        if refine is None:
+            rod_like = extents[1] < ROD_LIKE * extents[2]
+            refine = ROD_LIKE_REFINEMENTS if rod_like else DEFAULT_REFINEMENTS
         if rotation_candidates < 1 or refine < 1 or translation_peaks < 1:
             raise OutOfRangeError(
                 "rotation_candidates, translation_peaks and refine must be at least 1"
             )
         self.bandwidth = bandwidth
         self.voxel_size = float(voxel_size)
-        self.search_voxel = float(search_voxel or self._search_voxel_for(model, voxel_size))
+        self.search_voxel = float(search_voxel or self._search_voxel_for(extents, voxel_size))
         self.rotation_candidates = rotation_candidates
         self.min_separation = np.radians(min_separation_deg)
         self.refine = refine
@@ -416,12 +429,10 @@ class PoseEstimator:
         return overhanging / np.maximum(explained, 1), reach
 
     @staticmethod
-    def _search_voxel_for(model: PointCloud, voxel_size: float) -> float:
+    def _search_voxel_for(extents: FloatArray, voxel_size: float) -> float:
         # Coarse enough to be fast, fine enough that the model's thinnest
         # extent spans SEARCH_VOXELS_ACROSS voxels (a tuna can, a screwdriver).
-        centred = model.points - model.points.mean(axis=0)
-        axes = np.linalg.svd(centred, full_matrices=False)[2]
-        thinnest = float(np.ptp(centred @ axes.T, axis=0).min())
+        thinnest = float(extents[0])
         return float(np.clip(thinnest / SEARCH_VOXELS_ACROSS, voxel_size, 2.5 * voxel_size))
 
     @staticmethod
@@ -449,6 +460,14 @@ class PoseEstimator:
         if not np.isfinite(v).all():
             raise NonFiniteError("viewpoints contain NaN or infinite values")
         return v
+
+
+def _extents(model: PointCloud) -> FloatArray:
+    """The model's extents (m) along its principal axes, smallest first."""
+    centred = model.points - model.points.mean(axis=0)
+    axes = np.linalg.svd(centred, full_matrices=False)[2]
+    extents: FloatArray = np.sort(np.ptp(centred @ axes.T, axis=0))
+    return extents
 
 
 def _slide(reach: FloatArray) -> FloatArray:
