@@ -52,18 +52,26 @@ pub fn normal_cells(normals: &[[f64; 3]], bandwidth: usize) -> Result<Vec<usize>
 /// integrates to one and does not depend on how densely the surface was sampled.
 /// A `(2B)^2` grid `[j][k]`.
 pub fn egi(normals: &[[f64; 3]], bandwidth: usize) -> Result<Vec<f64>> {
-    let cells = normal_cells(normals, bandwidth)?;
+    Ok(egi_of_cells(normal_cells(normals, bandwidth)?, bandwidth))
+}
+
+/// [`egi`] from the grid cells of the normals ([`normal_cells`] at
+/// `bandwidth`): many subsets of one cloud (scene regions) bin their normals
+/// once. At least one cell.
+pub fn egi_of_cells(cells: impl IntoIterator<Item = usize>, bandwidth: usize) -> Vec<f64> {
     let n = 2 * bandwidth;
     let mut grid = vec![0.0; n * n];
+    let mut total = 0usize;
     for cell in cells {
         grid[cell] += 1.0;
+        total += 1;
     }
-    let total = normals.len() as f64;
+    let total = total.max(1) as f64;
     for (j, row) in grid.chunks_exact_mut(n).enumerate() {
         let scale = 1.0 / (total * cell_area(j, bandwidth));
         row.iter_mut().for_each(|v| *v *= scale);
     }
-    Ok(grid)
+    grid
 }
 
 /// A Binary EGI and its point-set map: which cells hold a normal, and which points.

@@ -16,7 +16,7 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 
 use crate::downsample::voxel_downsample;
-use crate::egi::egi;
+use crate::egi::{egi_of_cells, normal_cells};
 use crate::error::{Result, SpectralError};
 use crate::euler::Matrix3;
 use crate::kdtree::check_finite;
@@ -79,6 +79,8 @@ pub fn regional_candidates(
         min_separation: options.min_separation,
         refine: true,
     };
+    // Each scene normal's EGI cell, once for all the regions that hold it.
+    let cells = normal_cells(scene_normals, bandwidth)?;
     let per_region = centres
         .par_iter()
         .map(|&centre| {
@@ -91,8 +93,10 @@ pub fn regional_candidates(
                 return Ok(Vec::new());
             }
             let points: Vec<[f64; 3]> = inside.iter().map(|&i| scene_points[i]).collect();
-            let normals: Vec<[f64; 3]> = inside.iter().map(|&i| scene_normals[i]).collect();
-            let f_lm = sht::forward(&egi(&normals, bandwidth)?, bandwidth)?;
+            let f_lm = sht::forward(
+                &egi_of_cells(inside.iter().map(|&i| cells[i]), bandwidth),
+                bandwidth,
+            )?;
             let peaks = rotation_peaks(&so3_correlation(&f_lm, model_lm)?, &peak_options)?;
             let rotations: Vec<Matrix3> = peaks.iter().map(|p| p.rotation).collect();
             let region = voxel_downsample(&points, None, None, options.search_voxel)?.points;
@@ -160,6 +164,7 @@ fn validate(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::egi::egi;
     use crate::euler::{rotation_angle_between, zyz_to_matrix};
     use crate::test_shapes::three_boxes;
 
