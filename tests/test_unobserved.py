@@ -56,7 +56,11 @@ def scene() -> tuple[st.PointCloud, st.PointCloud, np.ndarray, np.ndarray]:
     front = target.points[:, 0] < -HALF[0] + 1e-9
     scan = st.PointCloud(target.points[front], target.normals[front])
     views = camera_looking_along_x()[None]
-    hidden = unobserved_space(scan, views, target, table_height=0.0, stereo_baseline=0.0)
+    # The box behind is seen nowhere, not even in part: only the strict rule
+    # (the target's shadow beyond its reach is an obstacle) keeps its place.
+    hidden = unobserved_space(
+        scan, views, target, table_height=0.0, stereo_baseline=0.0, neighbour_clearance=None
+    )
     return target, scan, views, hidden
 
 
@@ -138,9 +142,48 @@ def test_a_sparsely_sampled_target_casts_no_shadow_with_its_own_scan() -> None:
     far = _core.nearest_distances(scan.points, model.points) > 0.003
     assert far.mean() > 0.1
     views = camera_looking_along_x()[None]
-    hidden = unobserved_space(scan, views, model, table_height=0.0, stereo_baseline=0.0)
+    hidden = unobserved_space(
+        scan, views, model, table_height=0.0, stereo_baseline=0.0, neighbour_clearance=None
+    )
     # Just behind the target, within its shadow reach: its own shadow, free.
     behind = (hidden[:, 0] > HALF[0] + 0.005) & (hidden[:, 0] < HALF[0] + 0.02)
     assert not behind.any(), hidden[behind][:5]
     # Beyond the reach the shadow is still an obstacle.
     assert near(hidden, HIDDEN_BOX, 0.005)
+
+
+def test_the_targets_far_shadow_is_free_only_near_no_seen_neighbour() -> None:
+    target = box_surface(HALF, HALF * [0, 0, 1], 0.003)
+    # A neighbour beside and behind the target, its front face in view.
+    neighbour = box_surface(np.array([0.02, 0.02, 0.03]), np.array([0.10, 0.07, 0.03]), 0.003)
+    seen_t = target.points[:, 0] < -HALF[0] + 1e-9
+    seen_n = neighbour.points[:, 0] < 0.08 + 1e-9
+    scan = st.PointCloud(
+        np.vstack([target.points[seen_t], neighbour.points[seen_n]]),
+        np.vstack([target.normals[seen_t], neighbour.normals[seen_n]]),
+    )
+    views = camera_looking_along_x()[None]
+    clearance = 0.05
+
+    def hidden_with(neighbour_clearance: float | None) -> np.ndarray:
+        return unobserved_space(
+            scan,
+            views,
+            target,
+            table_height=0.0,
+            stereo_baseline=0.0,
+            neighbour_clearance=neighbour_clearance,
+        )
+
+    strict, hidden = hidden_with(None), hidden_with(clearance)
+    # Only points are dropped.
+    assert {tuple(p) for p in np.round(hidden, 6)} <= {tuple(p) for p in np.round(strict, 6)}
+    # In the target's shadow far from the neighbour (6 cm behind the target): free.
+    far = np.array([0.08, -0.01, 0.08])
+    assert near(strict, far, 0.004) and not near(hidden, far, 0.004)
+    # In the target's shadow near the neighbour, and behind the neighbour: not.
+    assert near(hidden, np.array([0.06, 0.015, 0.03]), 0.004)
+    assert near(hidden, np.array([0.14, 0.07, 0.03]), 0.004)
+    # Whatever is left is near the neighbour's scan or in its shadow (behind its face).
+    d = np.linalg.norm(hidden[:, None] - neighbour.points[seen_n][None], axis=2).min(axis=1)
+    assert ((d <= clearance + 1e-9) | (hidden[:, 0] > 0.08)).all()

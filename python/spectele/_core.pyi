@@ -264,9 +264,12 @@ def unobserved_points(
     target_margin: float = 0.0,
     shadow_reach: float = 0.0,
     others: DepthMaps | None = None,
+    other_points: _F64 | None = None,
+    neighbour_clearance: float | None = None,
 ) -> _F64:
     """Grid points (M, 3) of the box hidden in the views of ``maps``, less the target's
-    and, within ``shadow_reach`` of it, those not hidden in ``others``."""
+    and, within ``shadow_reach`` of it, those not hidden in ``others``, and beyond it
+    those not hidden in ``others`` farther than ``neighbour_clearance`` from ``other_points``."""
 
 def check_grasp(
     scene_points: _F64,

@@ -13,11 +13,13 @@ use crate::visibility::DepthMaps;
 /// `maps` saw through, less those inside the target surface (points and
 /// outward normals) or within `target_margin` of it, and those within
 /// `shadow_reach` of it that are not hidden in `others` (maps of the scene
-/// without the target; None: nothing else was seen).
+/// without the target; None: nothing else was seen), and beyond that reach
+/// those not hidden in `others` farther than `neighbour_clearance` from every
+/// point of `other_points` (the scene points `others` was made of; None: off).
 #[pyfunction]
 #[pyo3(signature = (
     maps, lo, hi, spacing, tolerance, target_points=None, target_normals=None, target_margin=0.0,
-    shadow_reach=0.0, others=None
+    shadow_reach=0.0, others=None, other_points=None, neighbour_clearance=None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn unobserved_points<'py>(
@@ -32,6 +34,8 @@ pub fn unobserved_points<'py>(
     target_margin: f64,
     shadow_reach: f64,
     others: Option<PyRef<'py, DepthMaps>>,
+    other_points: Option<PyReadonlyArray2<'py, f64>>,
+    neighbour_clearance: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let target = match (&target_points, &target_normals) {
         (Some(p), Some(n)) => Some((
@@ -57,6 +61,10 @@ pub fn unobserved_points<'py>(
         tolerance,
     };
     let others = others.as_ref().map(|m| &m.inner);
+    let other_points = match &other_points {
+        Some(p) => triples(py, p, "other points")?,
+        None => Vec::new(),
+    };
     let points = run_released(py, || {
         let target = target.as_ref().map(|(points, normals)| Target {
             points,
@@ -64,6 +72,8 @@ pub fn unobserved_points<'py>(
             margin: target_margin,
             shadow_reach,
             others,
+            other_points: &other_points,
+            neighbour_clearance,
         });
         core_unobserved(&maps.inner, &sampling, target.as_ref())
     })?;

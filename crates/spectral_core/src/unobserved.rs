@@ -15,10 +15,16 @@
 //! count as seen through when they are not hidden in the views of the scene
 //! without the target. That trusts the target's model up to its far side and
 //! assumes no neighbour hides only behind the target within that reach.
+//! Optionally, farther out, the target's shadow is free too where no seen
+//! neighbour comes within a clearance: a neighbour hidden behind the target
+//! is seen in part, and its unseen part adjoins what was seen of it (the
+//! space in front of the mouth of a pitcher lying on its side, shadowed by
+//! the pitcher alone, is not an obstacle to a grasp on its rim).
 
 use rayon::prelude::*;
 
 use crate::error::{Result, SpectralError};
+use crate::kdtree::KdTree;
 use crate::rigid::{dot, sub};
 use crate::surface_distance::SampledSurface;
 use crate::visibility::DepthMaps;
@@ -35,6 +41,11 @@ pub struct Target<'a> {
     pub shadow_reach: f64,
     /// Depth maps of the scene without the target (None: nothing else was seen).
     pub others: Option<&'a DepthMaps>,
+    /// The scene points of the neighbours (those `others` was made of).
+    pub other_points: &'a [[f64; 3]],
+    /// Beyond `shadow_reach`, the target's own shadow is free where no
+    /// neighbour point is within this distance (m); None: it is an obstacle.
+    pub neighbour_clearance: Option<f64>,
 }
 
 /// Where and how finely to sample.
@@ -80,11 +91,10 @@ pub fn unobserved_points(
                 for i in 0..nx {
                     let p = at(i, j, k);
                     let tolerance = sampling.tolerance;
-                    let excluded = match &inside {
-                        Some(t) => t.excluded(p, tolerance),
-                        None => false,
-                    };
-                    if !excluded && maps.hidden(p, tolerance) {
+                    // Hidden first: the target's tests are the dearer ones.
+                    if maps.hidden(p, tolerance)
+                        && !inside.as_ref().is_some_and(|t| t.excluded(p, tolerance))
+                    {
                         kept.push(p);
                     }
                 }
@@ -137,6 +147,8 @@ fn grid_counts(s: &Sampling) -> Result<[usize; 3]> {
 struct TargetTest<'a> {
     target: &'a Target<'a>,
     surface: SampledSurface,
+    /// The neighbours' points, when their clearance is asked for.
+    neighbours: Option<KdTree>,
     /// The target's bounding box grown by the margin: nothing outside is inside.
     lo: [f64; 3],
     hi: [f64; 3],
@@ -146,9 +158,11 @@ impl<'a> TargetTest<'a> {
     fn new(target: &'a Target<'a>) -> Result<Self> {
         let surface = SampledSurface::new(target.points, target.normals, None)?;
         let reach = target.shadow_reach;
+        let clearance = target.neighbour_clearance.unwrap_or(0.0);
         for (what, value) in [
             ("target margin", target.margin),
             ("target shadow reach", reach),
+            ("neighbour clearance", clearance),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(SpectralError::OutOfRange {
@@ -166,9 +180,14 @@ impl<'a> TargetTest<'a> {
                 hi[a] = hi[a].max(p[a] + grow);
             }
         }
+        let neighbours = match target.neighbour_clearance {
+            Some(_) if !target.other_points.is_empty() => Some(KdTree::build(target.other_points)?),
+            _ => None,
+        };
         Ok(Self {
             target,
             surface,
+            neighbours,
             lo,
             hi,
         })
@@ -177,21 +196,31 @@ impl<'a> TargetTest<'a> {
     /// Part of the target (near its surface, or behind it as seen from its
     /// nearest part: the nearest surface of an outside point faces it), or in
     /// its own shadow within reach and seen past it. Distances are to the
-    /// sampled surface, not to its samples ([`SampledSurface`]).
+    /// sampled surface, not to its samples ([`SampledSurface`]). Or, beyond
+    /// that reach, in its own shadow away from every neighbour.
     fn excluded(&self, p: [f64; 3], tolerance: f64) -> bool {
-        if (0..3).any(|a| p[a] < self.lo[a] || p[a] > self.hi[a]) {
+        let seen_past = || self.target.others.is_none_or(|m| !m.hidden(p, tolerance));
+        if (0..3).all(|a| p[a] >= self.lo[a] && p[a] <= self.hi[a]) {
+            let (distance, nearest) = self.surface.distance(p);
+            let inside = dot(
+                sub(p, self.surface.point(nearest)),
+                self.surface.normal(nearest),
+            ) < 0.0;
+            if distance <= self.target.margin || inside {
+                return true;
+            }
+            if distance <= self.target.shadow_reach {
+                return seen_past();
+            }
+        }
+        let Some(clearance) = self.target.neighbour_clearance else {
             return false;
-        }
-        let (distance, nearest) = self.surface.distance(p);
-        let inside = dot(
-            sub(p, self.surface.point(nearest)),
-            self.surface.normal(nearest),
-        ) < 0.0;
-        if distance <= self.target.margin || inside {
-            return true;
-        }
-        distance <= self.target.shadow_reach
-            && self.target.others.is_none_or(|m| !m.hidden(p, tolerance))
+        };
+        let alone = self
+            .neighbours
+            .as_ref()
+            .is_none_or(|t| t.nearest_within(p, clearance).is_none());
+        alone && seen_past()
     }
 }
 
@@ -280,6 +309,8 @@ mod tests {
             margin: 0.006,
             shadow_reach: 0.0,
             others: None,
+            other_points: &[],
+            neighbour_clearance: None,
         };
         let others = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
         assert!(others.len() < all.len());
@@ -313,6 +344,8 @@ mod tests {
             margin: 0.004,
             shadow_reach: reach,
             others: Some(&without),
+            other_points: &neighbour,
+            neighbour_clearance: None,
         };
         let occluded = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
         let gap = |p: &[f64; 3]| -0.03 - p[0];
@@ -325,6 +358,56 @@ mod tests {
             .iter()
             .any(|p| gap(p) > reach + 0.005 && p[0] > -0.1 && p[2] < 0.03));
         assert!(occluded.iter().any(|p| p[0] < -0.17 && p[2] < 0.03));
+    }
+
+    #[test]
+    fn beyond_reach_the_targets_shadow_is_free_only_away_from_neighbours() {
+        let (target, normals) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.05], 0.002);
+        let (neighbour, _) = box_surface([-0.15, 0.0, 0.03], [0.02, 0.02, 0.03], 0.002);
+        let scene: Vec<[f64; 3]> = target.iter().chain(&neighbour).copied().collect();
+        let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
+        let without = DepthMaps::new(&neighbour, &[camera_above()], 0.004).unwrap();
+        let sampling = Sampling {
+            lo: [-0.2, -0.06, 0.005],
+            hi: [0.06, 0.06, 0.1],
+            spacing: 0.005,
+            tolerance: 0.003,
+        };
+        // Off the grid spacing, so no point lies at the clearance exactly.
+        let clearance = 0.031;
+        let with = |neighbour_clearance| Target {
+            points: &target,
+            normals: &normals,
+            margin: 0.004,
+            shadow_reach: 0.02,
+            others: Some(&without),
+            other_points: &neighbour,
+            neighbour_clearance,
+        };
+        let strict = unobserved_points(&maps, &sampling, Some(&with(None))).unwrap();
+        let cleared = unobserved_points(&maps, &sampling, Some(&with(Some(clearance)))).unwrap();
+        // Only points are dropped, and some are.
+        let key = |p: &[f64; 3]| p.map(|v| (v / sampling.spacing).round() as i64);
+        let kept: std::collections::HashSet<_> = strict.iter().map(key).collect();
+        assert!(cleared.iter().all(|p| kept.contains(&key(p))));
+        assert!(cleared.len() < strict.len());
+        // What was dropped is hidden by the target alone, away from the neighbour;
+        // what is left in the target's shadow is near the neighbour.
+        let near = |p: &[f64; 3]| {
+            neighbour.iter().any(|q| {
+                let d: f64 = (0..3).map(|a| (p[a] - q[a]).powi(2)).sum();
+                d.sqrt() <= clearance
+            })
+        };
+        let left: std::collections::HashSet<_> = cleared.iter().map(key).collect();
+        for p in strict.iter().filter(|p| !left.contains(&key(p))) {
+            assert!(!without.hidden(*p, sampling.tolerance) && !near(p), "{p:?}");
+        }
+        for p in &cleared {
+            assert!(without.hidden(*p, sampling.tolerance) || near(p), "{p:?}");
+        }
+        // The neighbour's own shadow stays.
+        assert!(cleared.iter().any(|p| p[0] < -0.17 && p[2] < 0.03));
     }
 
     #[test]
@@ -365,6 +448,8 @@ mod tests {
             margin: 0.0,
             shadow_reach: 0.0,
             others: None,
+            other_points: &[],
+            neighbour_clearance: None,
         };
         assert!(unobserved_points(&maps, &good, Some(&short)).is_err());
         let negative = Target {
@@ -373,6 +458,8 @@ mod tests {
             margin: -1.0,
             shadow_reach: 0.0,
             others: None,
+            other_points: &[],
+            neighbour_clearance: None,
         };
         assert!(unobserved_points(&maps, &good, Some(&negative)).is_err());
     }

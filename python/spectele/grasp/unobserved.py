@@ -51,6 +51,7 @@ def unobserved_space(
     tolerance: float = 0.003,
     target_margin: float = 0.003,
     target_shadow: float = 0.03,
+    neighbour_clearance: float | None = 0.05,
     point_spacing: float = 0.002,
     field_of_view_deg: tuple[float, float] | None = None,
     stereo_baseline: float | None = None,
@@ -79,7 +80,13 @@ def unobserved_space(
     scanned points within ``target_margin`` of the target. That
     trusts the target's posed model and assumes that no neighbour hides
     behind the target alone that close to it (0: the target's shadow is an
-    obstacle too). Without ``target`` the region is around the whole scene.
+    obstacle too). Farther out, its shadow counts as free where no scanned
+    point of a neighbour is within ``neighbour_clearance``: a neighbour behind
+    the target is seen in part, and its hidden part adjoins the part seen (in
+    the grasp-success bench the space in front of the mouth of a pitcher on
+    its side, in the pitcher's shadow alone, blocked every grasp on its rim;
+    None: the shadow beyond ``target_shadow`` is an obstacle). Without
+    ``target`` the region is around the whole scene.
 
     Args:
         scene: the scanned cloud (world frame) the cameras saw.
@@ -120,6 +127,7 @@ def unobserved_space(
         ("tolerance", tolerance, 0.0),
         ("target_margin", target_margin, 0.0),
         ("target_shadow", target_shadow, 0.0),
+        ("neighbour_clearance", 0.0 if neighbour_clearance is None else neighbour_clearance, 0.0),
         ("point_spacing", point_spacing, 0.0),
         ("approach_distance", approach_distance, 0.0),
     ):
@@ -134,7 +142,8 @@ def unobserved_space(
     pixel = depth_map_pixel(scene.points, cameras[:, :3, 3], point_spacing)
     maps = _core.DepthMaps(scene.points, cameras, pixel, tan_half_fov, baseline)
     others = None
-    if target is not None and target_shadow > 0:
+    rest = None
+    if target is not None and (target_shadow > 0 or neighbour_clearance is not None):
         # Distance to the posed model's surface, not to its samples: random
         # samples leave gaps wider than the margin, and the target's own scan
         # points in them would cast shadows on it as if they were a neighbour's.
@@ -161,6 +170,8 @@ def unobserved_space(
         float(target_margin),
         0.0 if target is None else float(target_shadow),
         others,
+        None if rest is None else scene.points[rest],
+        None if neighbour_clearance is None else float(neighbour_clearance),
     )
     return points
 
