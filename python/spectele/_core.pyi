@@ -237,6 +237,7 @@ def plan_grasps(
     pregrasp_margin: float = 0.01,
     min_pregrasp_margin: float = 0.002,
     approach_distance: float = 0.1,
+    foreign_clearance: float = 0.002,
     table_clearance: float = 0.005,
     reject_foreign_between_pads: bool = True,
     object_tolerance: float = 0.002,
@@ -283,5 +284,6 @@ def check_grasp(
     pregrasp_margin: float = 0.01,
     min_pregrasp_margin: float = 0.002,
     approach_distance: float = 0.1,
+    foreign_clearance: float = 0.002,
 ) -> tuple[bool, bool, bool, bool, bool]:
     """(palm, finger 0, finger 1, foreign between pads, table) collisions of one grasp."""

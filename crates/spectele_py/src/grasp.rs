@@ -57,7 +57,7 @@ fn table_of(py: Python<'_>, table: Option<TableTuple>) -> PyResult<Option<TableP
     object_points, object_normals, scene_points, gripper, table=None, *, bandwidth=16,
     correlation_threshold=0.5, rotations_about_axis=24, friction=0.5, slide_step=0.005,
     max_slides=10, max_side_slides=3, pad_margin=0.002, palm_clearance=0.005, contact_tolerance=0.001, pregrasp_margin=0.01,
-    min_pregrasp_margin=0.002, approach_distance=0.1, table_clearance=0.005, reject_foreign_between_pads=true, object_tolerance=0.002,
+    min_pregrasp_margin=0.002, approach_distance=0.1, foreign_clearance=0.002, table_clearance=0.005, reject_foreign_between_pads=true, object_tolerance=0.002,
     locomo_radius=0.008, locomo_sigma=0.3, merge_distance=0.002, merge_angle=0.08726646259971647,
     collision_cell=0.004, com_sigma=0.05, approach_weight=1.0, centring_weight=1.0, max_grasps=0,
     obstacle_points=None
@@ -83,6 +83,7 @@ pub fn plan_grasps<'py>(
     pregrasp_margin: f64,
     min_pregrasp_margin: f64,
     approach_distance: f64,
+    foreign_clearance: f64,
     table_clearance: f64,
     reject_foreign_between_pads: bool,
     object_tolerance: f64,
@@ -123,6 +124,7 @@ pub fn plan_grasps<'py>(
         pregrasp_margin,
         min_pregrasp_margin,
         approach_distance,
+        foreign_clearance,
         table: table_of(py, table)?,
         table_clearance,
         reject_foreign_between_pads,
@@ -196,7 +198,8 @@ pub fn plan_grasps<'py>(
 #[pyfunction]
 #[pyo3(signature = (
     scene_points, pose, width, gripper, table=None, foreign_points=None, *,
-    contact_tolerance=0.001, pregrasp_margin=0.01, min_pregrasp_margin=0.002, approach_distance=0.1
+    contact_tolerance=0.001, pregrasp_margin=0.01, min_pregrasp_margin=0.002, approach_distance=0.1,
+    foreign_clearance=0.002
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn check_grasp<'py>(
@@ -211,6 +214,7 @@ pub fn check_grasp<'py>(
     pregrasp_margin: f64,
     min_pregrasp_margin: f64,
     approach_distance: f64,
+    foreign_clearance: f64,
 ) -> PyResult<(bool, bool, bool, bool, bool)> {
     let mut scene = triples(py, &scene_points, "scene points")?;
     let foreign_rows = foreign_points
@@ -240,6 +244,7 @@ pub fn check_grasp<'py>(
         pregrasp_margin,
         min_pregrasp_margin,
         approach_distance,
+        foreign_clearance,
         table: table_of(py, table)?,
     };
     let report = run_released(py, || {

@@ -17,6 +17,7 @@ fn model(table: Option<TablePlane>) -> CollisionModel {
         pregrasp_margin: 0.01,
         min_pregrasp_margin: 0.002,
         approach_distance: 0.1,
+        foreign_clearance: 0.002,
         table,
     }
 }
@@ -139,4 +140,40 @@ fn mirrored_grid_answers_for_the_turned_hand() {
         }
     }
     assert!(found > 100, "{found}");
+}
+
+#[test]
+fn fingers_keep_the_foreign_clearance_from_other_objects_only() {
+    let model = model(None);
+    let c = model.foreign_clearance;
+    let axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let width = 0.03;
+    let regions = model.regions(width);
+    let mut grid = HandFrameGrid::new(0.004);
+    for sign in [1.0, -1.0] {
+        let f = regions.fingers[if sign > 0.0 { 0 } else { 1 }];
+        let mid = [0.5 * (f.lo[0] + f.hi[0]), 0.5 * (f.lo[1] + f.hi[1]), 0.0];
+        let outer = if sign > 0.0 { f.hi[1] } else { f.lo[1] };
+        // Just past each face but the inner one (across, outwards, beyond the tip).
+        for gap in [0.5 * c, 1.5 * c] {
+            for q in [
+                [f.hi[0] + gap, mid[1], 0.0],
+                [f.lo[0] - gap, mid[1], 0.0],
+                [0.0, outer + sign * gap, 0.0],
+                [0.0, mid[1], f.hi[2] + gap],
+            ] {
+                for is_foreign in [false, true] {
+                    let scene = [q];
+                    let foreign = [is_foreign];
+                    let reference =
+                        check_grasp(&model, &scene, Some(&foreign), &axes, [0.0; 3], width);
+                    grid.rebuild(&scene, &foreign, &axes, HandFrameGrid::everything());
+                    let fast = grid.first_collision(&regions, [0.0; 3], true);
+                    let expected = is_foreign && gap < c;
+                    assert_eq!(reference.any(), expected, "{q:?} foreign {is_foreign}");
+                    assert_eq!(fast.is_some(), expected, "{q:?} foreign {is_foreign}");
+                }
+            }
+        }
+    }
 }

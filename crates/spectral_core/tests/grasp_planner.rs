@@ -79,6 +79,7 @@ fn a_box_is_grasped_across_opposite_faces_and_nothing_returned_collides() {
         pregrasp_margin: options.pregrasp_margin,
         min_pregrasp_margin: options.min_pregrasp_margin,
         approach_distance: options.approach_distance,
+        foreign_clearance: options.foreign_clearance,
         table: Some(table),
     };
     let foreign: Vec<bool> = (0..scene.len()).map(|i| i >= points.len()).collect();
@@ -249,6 +250,7 @@ fn obstacle_points_block_the_hand_and_are_never_contacts() {
         pregrasp_margin: options.pregrasp_margin,
         min_pregrasp_margin: options.min_pregrasp_margin,
         approach_distance: options.approach_distance,
+        foreign_clearance: options.foreign_clearance,
         table: Some(table),
     };
     let blocking = free

@@ -65,7 +65,10 @@ def plan_grasps(
             contacts. None: only scanned points are obstacles.
         options: further planner settings (``slide_step``, ``max_slides``,
             ``max_side_slides``,
-            ``pad_margin``, ``palm_clearance``, ``contact_tolerance``, ``pregrasp_margin``
+            ``pad_margin``, ``palm_clearance``, ``contact_tolerance``,
+            ``foreign_clearance`` (room, m, the fingers keep from other objects'
+            points and ``occluded`` ones across, outwards and beyond the tip:
+            a scanned surface may lie about a voxel off), ``pregrasp_margin``
             (room on each side of the object as the jaws approach, where they open
             that far), ``min_pregrasp_margin`` (the least room: objects up to the
             opening less twice this are grasped),
@@ -114,6 +117,7 @@ def plan_grasps(
         "pad_margin",
         "palm_clearance",
         "contact_tolerance",
+        "foreign_clearance",
         "pregrasp_margin",
         "min_pregrasp_margin",
         "reject_foreign_between_pads",
@@ -177,13 +181,15 @@ def check_grasp(
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,
     min_pregrasp_margin: float = 0.002,
+    foreign_clearance: float = 0.002,
     occluded: Any = None,
 ) -> dict[str, bool]:
     """Which parts of a grasp collide with ``scene`` (brute force over every point):
     ``palm``, ``finger0``, ``finger1``, ``table`` (see the planner's collision model),
     and, given ``occluded`` points as :func:`plan_grasps` takes them,
     ``between_pads`` (an occluded point between the closed pads; occluded
-    points count for palm and fingers too)."""
+    points count for palm and fingers too; the fingers keep ``foreign_clearance``
+    from them, as :func:`plan_grasps` has them do)."""
     g = gripper if gripper is not None else ParallelJawGripper.pg70()
     table = None if table_height is None else ((0.0, 0.0, 1.0), float(table_height))
     T = np.ascontiguousarray(T_world_tcp, dtype=np.float64)
@@ -199,6 +205,7 @@ def check_grasp(
         pregrasp_margin=pregrasp_margin,
         min_pregrasp_margin=min_pregrasp_margin,
         approach_distance=approach_distance,
+        foreign_clearance=foreign_clearance,
     )
     report = {"palm": palm, "finger0": f0, "finger1": f1, "table": on_table}
     if obstacles is not None:

@@ -11,6 +11,10 @@
 //! - each finger: its pad at opening `o` swept back along the approach, and
 //!   the closing sweep from `o` in to the contact, which stops `contact_tolerance`
 //!   short of the contact plane (the surface may rise that much under the pad);
+//!   against points of other objects (and unseen space) the finger keeps
+//!   `foreign_clearance` more room across, outwards and beyond its tip: a scan
+//!   puts a surface up to about a voxel off, and a finger that grazes a
+//!   neighbour's scanned surface touches the neighbour;
 //! - optionally, points of other objects between the closed pads (a second
 //!   object caught in the grasp);
 //! - the table: the palm and fingers at the grasp and at the pre-grasp pose
@@ -73,6 +77,8 @@ pub struct CollisionModel {
     pub min_pregrasp_margin: f64,
     /// Length of the straight approach along `+z` to the grasp (m).
     pub approach_distance: f64,
+    /// Room the fingers keep from other objects' points (m).
+    pub foreign_clearance: f64,
     pub table: Option<TablePlane>,
 }
 
@@ -83,6 +89,9 @@ pub struct Regions {
     pub palm: HandBox,
     /// Finger 0 (`+y`) and finger 1 (`-y`): approach and closing sweeps.
     pub fingers: [HandBox; 2],
+    /// The same grown by the foreign clearance (but not towards the other
+    /// finger): only other objects' points count.
+    pub fingers_clear: [HandBox; 2],
     /// Between the closed pads: only other objects' points count.
     pub between: HandBox,
 }
@@ -121,6 +130,7 @@ impl CollisionModel {
             ("pregrasp_margin", self.pregrasp_margin),
             ("min_pregrasp_margin", self.min_pregrasp_margin),
             ("approach_distance", self.approach_distance),
+            ("foreign_clearance", self.foreign_clearance),
         ] {
             if !(value.is_finite() && (0.0..10.0).contains(&value)) {
                 return Err(SpectralError::OutOfRange {
@@ -182,9 +192,23 @@ impl CollisionModel {
                 hi: [half_w, y1, half_len],
             }
         };
+        let c = self.foreign_clearance;
+        let clear = |sign: f64| {
+            let HandBox { mut lo, mut hi } = finger(sign);
+            lo[0] -= c;
+            hi[0] += c;
+            hi[2] += c;
+            if sign > 0.0 {
+                hi[1] += c;
+            } else {
+                lo[1] -= c;
+            }
+            HandBox { lo, hi }
+        };
         Regions {
             palm,
             fingers: [finger(1.0), finger(-1.0)],
+            fingers_clear: [clear(1.0), clear(-1.0)],
             between: HandBox {
                 lo: [-half_w, -inner, -half_len],
                 hi: [half_w, inner, half_len],
@@ -257,6 +281,10 @@ pub fn check_grasp(
         as_cuboid(&regions.fingers[1]),
     ];
     let between = as_cuboid(&regions.between);
+    let clear = [
+        as_cuboid(&regions.fingers_clear[0]),
+        as_cuboid(&regions.fingers_clear[1]),
+    ];
     let inside = |(centre, cuboid): &(Vec3, Cuboid), q: Vec3| {
         cuboid.contains_local_point(Vector::from_array(sub(q, *centre)))
     };
@@ -271,6 +299,8 @@ pub fn check_grasp(
         report.fingers[1] |= inside(&fingers[1], q);
         if foreign.is_some_and(|f| f[i]) {
             report.foreign_between_pads |= inside(&between, q);
+            report.fingers[0] |= inside(&clear[0], q);
+            report.fingers[1] |= inside(&clear[1], q);
         }
     }
     report

@@ -397,6 +397,8 @@ impl HandFrameGrid {
     ) -> Option<Part> {
         if self.any_in_box(&regions.fingers[0].shifted(tcp_hand), false)
             || self.any_in_box(&regions.fingers[1].shifted(tcp_hand), false)
+            || self.any_in_box(&regions.fingers_clear[0].shifted(tcp_hand), true)
+            || self.any_in_box(&regions.fingers_clear[1].shifted(tcp_hand), true)
         {
             return Some(Part::Finger);
         }

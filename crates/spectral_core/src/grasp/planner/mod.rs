@@ -135,6 +135,7 @@ pub fn plan_grasps_among(
         pregrasp_margin: options.pregrasp_margin,
         min_pregrasp_margin: options.min_pregrasp_margin,
         approach_distance: options.approach_distance,
+        foreign_clearance: options.foreign_clearance,
         table: options.table.map(|t| TablePlane {
             offset: t.offset + options.table_clearance,
             ..t
@@ -221,7 +222,8 @@ pub fn plan_grasps_among(
         })
         .collect();
     let foreign: Vec<bool> = scene_object.iter().map(|o| o.is_none()).collect();
-    let check_foreign = options.reject_foreign_between_pads && foreign.iter().any(|&f| f);
+    let any_foreign = foreign.iter().any(|&f| f);
+    let check_foreign = options.reject_foreign_between_pads && any_foreign;
 
     // LoCoMo shifts of the object points (a settled contact can be any), each
     // when first needed.
@@ -257,8 +259,13 @@ pub fn plan_grasps_among(
         width_range,
         scene: &scene,
         scene_object: &scene_object,
-        // Foreign points matter only to the check between the pads.
-        foreign: if check_foreign { &foreign } else { &[] },
+        // Foreign points matter only to the check between the pads and to
+        // the fingers' clearance.
+        foreign: if check_foreign || (any_foreign && options.foreign_clearance > 0.0) {
+            &foreign
+        } else {
+            &[]
+        },
         check_foreign,
         stability,
     };
@@ -383,7 +390,7 @@ struct Context<'a> {
     width_range: (f64, f64),
     scene: &'a [Vec3],
     scene_object: &'a [Option<usize>],
-    /// Per scene point whether it is foreign; empty unless `check_foreign`.
+    /// Per scene point whether it is foreign; empty when no check reads it.
     foreign: &'a [bool],
     check_foreign: bool,
     stability: Stability,

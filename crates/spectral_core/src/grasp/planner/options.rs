@@ -31,6 +31,7 @@ pub struct GraspOptions {
     pub pregrasp_margin: f64,
     pub min_pregrasp_margin: f64,
     pub approach_distance: f64,
+    pub foreign_clearance: f64,
     pub table: Option<TablePlane>,
     /// Palm and fingers keep this far above the table (m).
     pub table_clearance: f64,
@@ -73,6 +74,7 @@ impl Default for GraspOptions {
             pregrasp_margin: 0.01,
             min_pregrasp_margin: 0.002,
             approach_distance: 0.10,
+            foreign_clearance: 0.002,
             table: None,
             table_clearance: 0.005,
             reject_foreign_between_pads: true,
