@@ -323,10 +323,20 @@ mod tests {
         assert!(!others.is_empty());
     }
 
-    #[test]
-    fn the_targets_own_shadow_is_free_within_reach() {
+    /// A box target seen from above, a smaller neighbour well behind it (away
+    /// from the camera), the depth maps with and without the target, and a
+    /// sampling of the space around both.
+    struct NeighbourBehind {
+        target: Vec<[f64; 3]>,
+        normals: Vec<[f64; 3]>,
+        neighbour: Vec<[f64; 3]>,
+        maps: DepthMaps,
+        without: DepthMaps,
+        sampling: Sampling,
+    }
+
+    fn box_with_neighbour_behind() -> NeighbourBehind {
         let (target, normals) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.05], 0.002);
-        // A neighbour well behind the target (away from the camera).
         let (neighbour, _) = box_surface([-0.15, 0.0, 0.03], [0.02, 0.02, 0.03], 0.002);
         let scene: Vec<[f64; 3]> = target.iter().chain(&neighbour).copied().collect();
         let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
@@ -337,6 +347,26 @@ mod tests {
             spacing: 0.005,
             tolerance: 0.003,
         };
+        NeighbourBehind {
+            target,
+            normals,
+            neighbour,
+            maps,
+            without,
+            sampling,
+        }
+    }
+
+    #[test]
+    fn the_targets_own_shadow_is_free_within_reach() {
+        let NeighbourBehind {
+            target,
+            normals,
+            neighbour,
+            maps,
+            without,
+            sampling,
+        } = box_with_neighbour_behind();
         let reach = 0.02;
         let target = Target {
             points: &target,
@@ -362,17 +392,14 @@ mod tests {
 
     #[test]
     fn beyond_reach_the_targets_shadow_is_free_only_away_from_neighbours() {
-        let (target, normals) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.05], 0.002);
-        let (neighbour, _) = box_surface([-0.15, 0.0, 0.03], [0.02, 0.02, 0.03], 0.002);
-        let scene: Vec<[f64; 3]> = target.iter().chain(&neighbour).copied().collect();
-        let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
-        let without = DepthMaps::new(&neighbour, &[camera_above()], 0.004).unwrap();
-        let sampling = Sampling {
-            lo: [-0.2, -0.06, 0.005],
-            hi: [0.06, 0.06, 0.1],
-            spacing: 0.005,
-            tolerance: 0.003,
-        };
+        let NeighbourBehind {
+            target,
+            normals,
+            neighbour,
+            maps,
+            without,
+            sampling,
+        } = box_with_neighbour_behind();
         // Off the grid spacing, so no point lies at the clearance exactly.
         let clearance = 0.031;
         let with = |neighbour_clearance| Target {
