@@ -15,8 +15,11 @@ use crate::voxel::{voxelize, VoxelGridSpec};
 
 /// A model's centroid may lie this many model radii outside the scene's
 /// bounding box: a partly scanned object's centroid can lie past its scanned
-/// points (the far side of an object at the edge of the heap).
-pub const CENTROID_OUTSIDE: f64 = 0.5;
+/// points (the far side of an object at the edge of the heap). Half a radius
+/// made the grid smaller and the search faster, but lost one-view scans
+/// (benches/pose_accuracy.py, 10 heaps per set, one view: 68.9% found
+/// against 73.1%, absent objects 85% against 95%).
+pub const CENTROID_OUTSIDE: f64 = 1.0;
 
 /// The scene's grid and spectrum, ready for many rotated models.
 #[derive(Debug)]
@@ -44,8 +47,7 @@ impl TranslationSearch {
     /// centroid lies within [`CENTROID_OUTSIDE`] radii of the scene's bounding
     /// box are searched. The FFT makes the correlation cyclic; for those
     /// placements no wrapped part of the model reaches the scene when the grid
-    /// spans the box plus the radius plus that reach, half of it on each side:
-    /// a smaller grid than padding a whole radius on each side.
+    /// spans the box plus the radius plus that reach, half of it on each side.
     pub fn new(scene_points: &[[f64; 3]], resolution: f64, model_radius: f64) -> Result<Self> {
         if !(model_radius.is_finite() && model_radius >= 0.0) {
             return Err(SpectralError::OutOfRange {
