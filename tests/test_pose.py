@@ -131,6 +131,42 @@ def test_the_overhang_of_a_slid_pose_reaches_along_the_slide(objects) -> None:  
     assert np.abs(np.delete(reach[1], long_axis)).max() < 0.002
 
 
+def test_raw_poses_on_a_bigger_face_overhang_at_the_search_resolution(objects) -> None:  # type: ignore[no-untyped-def]
+    # Raw poses are a search voxel and a few degrees off; the candidates are
+    # ranked on the overhang at that resolution before any is refined. A sugar
+    # box whose face lies in the cracker box's big face overhangs there; the
+    # sugar box's own raw pose, beside it, does not.
+    from spectele.cloud_ops import voxel_downsample
+
+    model = reference_cloud(objects["sugar_box"], 20000, seed=0)
+    estimator = st.PoseEstimator(model)
+    beside = np.eye(4)
+    beside[0, 3] = 0.3
+    parts = [
+        reference_cloud(objects["cracker_box"], 20000, seed=1),
+        reference_cloud(objects["sugar_box"], 20000, seed=2).transformed(beside),
+    ]
+    points, normals, _ = voxel_downsample(
+        np.vstack([p.points for p in parts]),
+        estimator.search_voxel,
+        normals=np.vstack([p.normals for p in parts]),
+    )
+    assert normals is not None
+    turn = np.radians(3.0)
+    T_raw = np.eye(4)
+    T_raw[:2, :2] = [[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]]
+    T_on_face, T_right = T_raw.copy(), T_raw.copy()
+    # The sugar box's +y face in the cracker box's +y face, a few mm off.
+    half_gap = 0.5 * (np.ptp(parts[0].points[:, 1]) - np.ptp(model.points[:, 1]))
+    T_on_face[:3, 3] = [0.004, half_gap, 0.003]
+    T_right[:3, 3] = [0.304, 0.003, 0.0]
+    fraction = estimator._quick_overhang(
+        _core.SceneIndex(points, normals), np.stack([T_on_face, T_right])
+    )
+    assert fraction[0] > 0.1
+    assert fraction[1] < 0.01
+
+
 def test_rod_like_models_refine_more_candidates(objects) -> None:  # type: ignore[no-untyped-def]
     from spectele.pose.estimator import DEFAULT_REFINEMENTS, ROD_LIKE_REFINEMENTS
 

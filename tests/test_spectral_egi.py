@@ -10,7 +10,8 @@ from spectele import spectral
 
 def cell_areas(bandwidth: int) -> np.ndarray:
     edges = np.pi * np.arange(2 * bandwidth + 1) / (2 * bandwidth)
-    return (np.cos(edges[:-1]) - np.cos(edges[1:])) * np.pi / bandwidth
+    areas: np.ndarray = (np.cos(edges[:-1]) - np.cos(edges[1:])) * np.pi / bandwidth
+    return areas
 
 
 def test_egi_of_a_sampled_sphere_is_uniform() -> None:

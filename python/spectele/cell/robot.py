@@ -372,7 +372,8 @@ class Robot:
 def _box_inertia(mass: float, size: Sequence[float]) -> NDArray[np.float64]:
     """Principal moments of inertia of a solid box of full extents ``size``."""
     x, y, z = (float(v) ** 2 for v in size)
-    return mass / 12.0 * np.array([y + z, x + z, x + y])
+    moments: NDArray[np.float64] = mass / 12.0 * np.array([y + z, x + z, x + y])
+    return moments
 
 
 __all__ = [

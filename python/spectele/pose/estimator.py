@@ -75,6 +75,15 @@ TRANSLATION_PEAK_GAP = 3
 #: Normals agree at the raw poses of the quick fitness within this cosine
 #: (a raw pose is a search voxel and a few degrees off).
 QUICK_NORMAL_COS = 0.5
+#: The overhang test at the raw poses (see OVERHANG_BAND), with tolerances in
+#: search voxels, and how steeply it lowers a raw pose's rank: a small model
+#: laid on a bigger face explains as much of what it shows as the right pose
+#: does, but the face goes on past its edge. On the simulated heaps of
+#: benches/pose_accuracy.py the right raw pose of a can or a screwdriver often
+#: ranked tens to a hundred places down before, among such placements.
+QUICK_OVERHANG_BAND = (2.0, 5.0)
+QUICK_OVERHANG_NORMAL_COS = 0.9
+QUICK_OVERHANG_WEIGHT = 10.0
 #: Of the candidates refined, this many are the best by quick fitness alone.
 QUICK_ONLY_REFINEMENTS = 2
 #: ICP iterations on every refined candidate (coarse model points), and on the
@@ -231,6 +240,7 @@ class PoseEstimator:
         self._fine_points, self._fine_normals = fine_points, fine_normals
         self._coarse_points, self._coarse_normals = coarse_points, coarse_normals
         self._surface = _core.ModelSurface(model.points, model.normals)
+        self._search_surface = _core.ModelSurface(search_points, search_normals)
         centre = model.points.mean(axis=0)
         self.radius = float(np.linalg.norm(model.points - centre, axis=1).max())
 
@@ -324,7 +334,8 @@ class PoseEstimator:
             around = self._all_around(scene)
             pixel = depth_map_pixel(scene.points, around, self.voxel_size)
             quick_maps = _core.DepthMaps(scene.points, around, pixel, self._tan_half_fov, 0.0)
-        quick, _ = _core.SceneIndex(coarse_scene, coarse_normals).scores(
+        coarse_index = _core.SceneIndex(coarse_scene, coarse_normals)
+        quick, _ = coarse_index.scores(
             self._search_points,
             self._search_normals,
             placed,
@@ -333,7 +344,10 @@ class PoseEstimator:
             QUICK_NORMAL_COS,
             2.0 * self.search_voxel,
         )
-        by_both = np.argsort(-(quick * quick * deltas), kind="stable")
+        overhang_factor = np.exp(
+            -QUICK_OVERHANG_WEIGHT * self._quick_overhang(coarse_index, placed)
+        )
+        by_both = np.argsort(-(quick * quick * deltas * overhang_factor), kind="stable")
         # The best few by fitness alone join in: delta_max favours clutter that
         # happens to correlate, fitness alone favours the object's own shape.
         by_fitness = np.argsort(-quick, kind="stable")[:QUICK_ONLY_REFINEMENTS]
@@ -427,6 +441,17 @@ class PoseEstimator:
             OVERHANG_NORMAL_COS,
         )
         return overhanging / np.maximum(explained, 1), reach
+
+    def _quick_overhang(self, coarse_index: _core.SceneIndex, T: FloatArray) -> FloatArray:
+        """Overhanging per explained scene point of raw poses (a search voxel
+        and a few degrees off), model and scene at the search resolution."""
+        sv = self.search_voxel
+        inner, outer = QUICK_OVERHANG_BAND
+        overhanging, explained, _ = self._search_surface.overhang(
+            coarse_index, T, sv, (inner * sv, outer * sv), sv, QUICK_OVERHANG_NORMAL_COS
+        )
+        fraction: FloatArray = overhanging / np.maximum(explained, 1)
+        return fraction
 
     @staticmethod
     def _search_voxel_for(extents: FloatArray, voxel_size: float) -> float:
