@@ -134,6 +134,19 @@ class SceneIndex:
         shrink: bool = False,
     ) -> tuple[_F64, _F64]:
         """ICP from each of ``initials`` (K, 4, 4) in parallel: (T (K, 4, 4), rmse (K,))."""
+    def icp_batch_seen(
+        self,
+        model_points: _F64,
+        model_normals: _F64,
+        initials: _F64,
+        maps: DepthMaps,
+        depth_tolerance: float,
+        max_iterations: int = 30,
+        max_distance: float = 0.01,
+        shrink: bool = False,
+    ) -> tuple[_F64, _F64]:
+        """As ``icp_batch``, each run with only the model points ``maps`` say the
+        cameras could see from its start."""
     def scores(
         self,
         model_points: _F64,

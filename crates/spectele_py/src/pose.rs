@@ -6,7 +6,8 @@ use numpy::{
     PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use spectral_core::icp::{IcpOptions, SceneIndex as CoreSceneIndex};
+use spectral_core::icp::{IcpOptions, IcpResult, SceneIndex as CoreSceneIndex};
+use spectral_core::icp_seen::icp_seen_batch;
 use spectral_core::pose_score::{
     explained_points, visible_surface_fitness, visible_surface_fitness_batch,
     visible_surface_scores,
@@ -26,6 +27,19 @@ type Scores<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
 /// (T (4, 4), rmse, inlier_fraction, iterations) of an ICP run.
 type IcpTuple<'py> = (Bound<'py, PyArray2<f64>>, f64, f64, usize);
+
+/// The poses and residuals of ICP runs as arrays.
+fn icp_batch_arrays<'py>(py: Python<'py>, runs: &[IcpResult]) -> PyResult<IcpBatch<'py>> {
+    let flat: Vec<f64> = runs
+        .iter()
+        .flat_map(|r| r.transform.into_iter().flatten())
+        .collect();
+    let rmse: Vec<f64> = runs.iter().map(|r| r.rmse).collect();
+    Ok((
+        flat.into_pyarray(py).reshape([runs.len(), 4, 4])?,
+        rmse.into_pyarray(py),
+    ))
+}
 
 /// A (4, 4) array as a row-major matrix.
 fn matrix4(
@@ -230,15 +244,50 @@ impl SceneIndex {
         let out = run_released(py, || {
             self.inner.icp_batch(&points, &normals, &initials, &options)
         })?;
-        let flat: Vec<f64> = out
-            .iter()
-            .flat_map(|r| r.transform.into_iter().flatten())
-            .collect();
-        let rmse: Vec<f64> = out.iter().map(|r| r.rmse).collect();
-        Ok((
-            flat.into_pyarray(py).reshape([out.len(), 4, 4])?,
-            rmse.into_pyarray(py),
-        ))
+        icp_batch_arrays(py, &out)
+    }
+
+    /// As [`Self::icp_batch`], each run with only the model points that
+    /// `maps` say the cameras could see from its start (`depth_tolerance`: the
+    /// visibility test's slack, m); see `spectral_core::icp_seen`.
+    #[pyo3(signature = (
+        model_points, model_normals, initials, maps, depth_tolerance,
+        max_iterations=30, max_distance=0.01, shrink=false
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn icp_batch_seen<'py>(
+        &self,
+        py: Python<'py>,
+        model_points: PyReadonlyArray2<'py, f64>,
+        model_normals: PyReadonlyArray2<'py, f64>,
+        initials: PyReadonlyArray3<'py, f64>,
+        maps: &DepthMaps,
+        depth_tolerance: f64,
+        max_iterations: usize,
+        max_distance: f64,
+        shrink: bool,
+    ) -> PyResult<IcpBatch<'py>> {
+        let points = triples(py, &model_points, "model_points")?;
+        let normals = triples(py, &model_normals, "model_normals")?;
+        let initials = matrix4_list(py, &initials, "initials")?;
+        let options = IcpOptions {
+            max_iterations,
+            max_correspondence_distance: max_distance,
+            shrink,
+            ..IcpOptions::default()
+        };
+        let out = run_released(py, || {
+            icp_seen_batch(
+                &self.inner,
+                &maps.inner,
+                &points,
+                &normals,
+                &initials,
+                depth_tolerance,
+                &options,
+            )
+        })?;
+        icp_batch_arrays(py, &out)
     }
 
     /// The estimator's score of each of `transforms` (K, 4, 4): the explained

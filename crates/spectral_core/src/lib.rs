@@ -31,6 +31,7 @@ pub mod euler;
 pub mod fft3;
 pub mod grasp;
 pub mod icp;
+pub mod icp_seen;
 pub mod kdtree;
 pub mod memory;
 pub mod normals;

@@ -13,7 +13,8 @@ paper's section "Object 3D pose estimation"), refined and scored.
    share of the model points the cameras could see, as in step 4, with a scene
    point within a search voxel at the raw pose, in one parallel call), and
    delta_max times its square picks the candidates to refine by point-to-plane
-   ICP against the scene.
+   ICP against the scene, with the model points the cameras could see from
+   each start (in a heap the hidden ones pair only with other objects).
 4. Each refined pose is scored by the share of the model's visible points
    (facing a camera, not hidden by the model itself or by a nearer scene
    surface in the cameras' depth maps; see ``spectral_core::visibility``) that
@@ -24,8 +25,8 @@ paper's section "Object 3D pose estimation"), refined and scored.
    decides presence.
 5. The same overhang shows a right pose slid along its own faces, which
    point-to-plane ICP cannot see: the poses that would be found and best but
-   for it are moved as far as the overhanging surface says, refined again
-   and kept if they then score better.
+   for it are moved as far as the overhanging surface says; the moved pose,
+   or the moved pose refined again, is kept if it then scores better.
 """
 
 from __future__ import annotations
@@ -364,16 +365,16 @@ class PoseEstimator:
         # Coarse ICP on every kept candidate, scored leniently (they are still a
         # millimetre or two off); fine ICP on the best few; all scored strictly.
         # Each step runs over the candidates in parallel.
-        T, rmse = index.icp_batch(
-            *coarse, placed[order], COARSE_ICP_ITERATIONS, 2.0 * self.search_voxel, True
+        T, rmse = self._icp_seen(
+            index, maps, coarse, placed[order], COARSE_ICP_ITERATIONS, 2.0 * self.search_voxel
         )
         lenient, _ = index.scores(
             *coarse, T, maps, LENIENT_FACTOR * EXPLAINED_DISTANCE, NORMAL_COS, tolerance
         )
         ranked = np.argsort(-lenient, kind="stable")
         T, rmse, kept = T[ranked], rmse[ranked], np.asarray(order)[ranked]
-        T[:FINE_REFINEMENTS], rmse[:FINE_REFINEMENTS] = index.icp_batch(
-            *fine, T[:FINE_REFINEMENTS], FINE_ICP_ITERATIONS, 2.0 * self.voxel_size, True
+        T[:FINE_REFINEMENTS], rmse[:FINE_REFINEMENTS] = self._icp_seen(
+            index, maps, fine, T[:FINE_REFINEMENTS], FINE_ICP_ITERATIONS, 2.0 * self.voxel_size
         )
         score, share = index.scores(*fine, T, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance)
         overhang, reach = self._overhang(index, T)
@@ -387,15 +388,27 @@ class PoseEstimator:
             & (overhang > OVERHANG_ALLOWANCE)
         )
         if len(to_slide):
-            moved = T[to_slide].copy()
-            moved[:, :3, 3] += _slide(reach[to_slide])
-            moved, moved_rmse = index.icp_batch(
-                *fine, moved, FINE_ICP_ITERATIONS, 2.0 * self.voxel_size, True
+            # Both the moved pose and the moved pose refined again: where the
+            # faces that fix the slide are hidden, ICP can pull it back to a
+            # neighbour flush with the model's end (a can lying against a bowl).
+            slid = T[to_slide].copy()
+            slid[:, :3, 3] += _slide(reach[to_slide])
+            refined, refined_rmse = self._icp_seen(
+                index, maps, fine, slid, FINE_ICP_ITERATIONS, 2.0 * self.voxel_size
             )
+            moved = np.concatenate([slid, refined])
+            # A slide along the model's own faces keeps the residual it had.
+            moved_rmse = np.concatenate([rmse[to_slide], refined_rmse])
             moved_score, moved_share = index.scores(
                 *fine, moved, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance
             )
             moved_overhang, _ = self._overhang(index, moved)
+            # Of each pose's two moves, the one scoring better.
+            moved_penalised = _penalised(moved_score, moved_overhang).reshape(2, -1)
+            pick = np.argmax(moved_penalised, axis=0) * len(to_slide) + np.arange(len(to_slide))
+            moved, moved_rmse = moved[pick], moved_rmse[pick]
+            moved_score, moved_share = moved_score[pick], moved_share[pick]
+            moved_overhang = moved_overhang[pick]
             better = _penalised(moved_score, moved_overhang) > penalised[to_slide]
             for current, replacement in (
                 (T, moved),
@@ -428,6 +441,21 @@ class PoseEstimator:
                 f"model's visible surface (at least {100 * self.presence_threshold:.0f}% needed)"
             )
         return PoseResult(candidates[:top_k], found, self.presence_threshold, warning, seconds)
+
+    def _icp_seen(
+        self,
+        index: _core.SceneIndex,
+        maps: _core.DepthMaps,
+        cloud: tuple[FloatArray, FloatArray],
+        T: FloatArray,
+        iterations: int,
+        distance: float,
+    ) -> tuple[FloatArray, FloatArray]:
+        """ICP from each of ``T`` with the model points the cameras could see
+        there: the hidden ones pair only with other objects' surfaces."""
+        return index.icp_batch_seen(
+            *cloud, T, maps, 2.0 * self.voxel_size, iterations, distance, True
+        )
 
     def _overhang(self, index: _core.SceneIndex, T: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Overhanging per explained scene point of each pose, and the mean
