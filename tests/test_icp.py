@@ -207,3 +207,34 @@ def test_far_start_reports_no_inliers() -> None:
     t, rmse, inliers, iterations = SceneIndex(p, n).icp(p, n, far)
     np.testing.assert_array_equal(t, far)
     assert rmse == np.inf and inliers == 0.0 and iterations == 0
+
+
+def test_icp_on_the_seen_points_ignores_a_neighbour_behind_the_hidden_side() -> None:
+    from spectele._core import DepthMaps
+
+    mp, mn = _three_boxes(20000, 5)
+    # The camera is in front (-y) and above: it sees the faces towards it.
+    camera = np.array([0.0, -0.6, 0.6])
+    sp, sn = _three_boxes(40000, 6)
+    facing = ((camera - sp) * sn).sum(axis=1) > 0
+    sp, sn = sp[facing], sn[facing]
+    # A neighbour's face 6 mm past the far (+y) side of the tall box, facing
+    # the same way as that side: only hidden model points can pair with it.
+    rng = np.random.default_rng(8)
+    face = np.column_stack(
+        [rng.uniform(-0.1, 0.1, 8000), np.full(8000, 0.066), rng.uniform(-0.02, 0.06, 8000)]
+    )
+    scene_p = np.vstack([sp, face])
+    scene_n = np.vstack([sn, np.tile([0.0, 1.0, 0.0], (len(face), 1))])
+    index = SceneIndex(scene_p, scene_n)
+    maps = DepthMaps(scene_p, camera[None], 0.002, (1.0, 1.0))
+    start = np.eye(4)
+    start[1, 3] = 0.003
+    plain, _ = index.icp_batch(mp, mn, start[None], 30, 0.012)
+    seen, rmse = index.icp_batch_seen(mp, mn, start[None], maps, 0.008, 30, 0.012)
+    assert _errors(plain[0], np.eye(4))[0] > 1e-3
+    dt, dr = _errors(seen[0], np.eye(4))
+    assert dt < 0.5e-3 and dr < 0.2, (dt, dr)
+    assert rmse.shape == (1,) and rmse[0] < 1e-3
+    with pytest.raises(OutOfRangeError, match="depth_tolerance"):
+        index.icp_batch_seen(mp, mn, start[None], maps, -1.0)
