@@ -28,6 +28,17 @@ type Scores<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 /// (T (4, 4), rmse, inlier_fraction, iterations) of an ICP run.
 type IcpTuple<'py> = (Bound<'py, PyArray2<f64>>, f64, f64, usize);
 
+/// The ICP settings the batch bindings take; the convergence thresholds keep
+/// their defaults.
+fn batch_options(max_iterations: usize, max_distance: f64, shrink: bool) -> IcpOptions {
+    IcpOptions {
+        max_iterations,
+        max_correspondence_distance: max_distance,
+        shrink,
+        ..IcpOptions::default()
+    }
+}
+
 /// The poses and residuals of ICP runs as arrays.
 fn icp_batch_arrays<'py>(py: Python<'py>, runs: &[IcpResult]) -> PyResult<IcpBatch<'py>> {
     let flat: Vec<f64> = runs
@@ -235,12 +246,7 @@ impl SceneIndex {
         let points = triples(py, &model_points, "model_points")?;
         let normals = triples(py, &model_normals, "model_normals")?;
         let initials = matrix4_list(py, &initials, "initials")?;
-        let options = IcpOptions {
-            max_iterations,
-            max_correspondence_distance: max_distance,
-            shrink,
-            ..IcpOptions::default()
-        };
+        let options = batch_options(max_iterations, max_distance, shrink);
         let out = run_released(py, || {
             self.inner.icp_batch(&points, &normals, &initials, &options)
         })?;
@@ -270,12 +276,7 @@ impl SceneIndex {
         let points = triples(py, &model_points, "model_points")?;
         let normals = triples(py, &model_normals, "model_normals")?;
         let initials = matrix4_list(py, &initials, "initials")?;
-        let options = IcpOptions {
-            max_iterations,
-            max_correspondence_distance: max_distance,
-            shrink,
-            ..IcpOptions::default()
-        };
+        let options = batch_options(max_iterations, max_distance, shrink);
         let out = run_released(py, || {
             icp_seen_batch(
                 &self.inner,

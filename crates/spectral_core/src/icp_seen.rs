@@ -12,10 +12,10 @@
 
 use rayon::prelude::*;
 
-use crate::error::{Result, SpectralError};
+use crate::error::Result;
 use crate::icp::{validate_cloud, IcpOptions, IcpResult, SceneIndex};
 use crate::rigid::{add, apply, rigid_parts, Transform};
-use crate::visibility::DepthMaps;
+use crate::visibility::{check_depth_tolerance, DepthMaps};
 
 /// Fewer visible points than this do not constrain a pose reliably.
 pub const MIN_SEEN_POINTS: usize = 20;
@@ -37,13 +37,7 @@ pub fn icp_seen_batch(
 ) -> Result<Vec<IcpResult>> {
     let model_normals =
         validate_cloud(model_points, model_normals, "model_points", "model_normals")?;
-    if !(depth_tolerance.is_finite() && depth_tolerance >= 0.0) {
-        return Err(SpectralError::OutOfRange {
-            what: "depth_tolerance",
-            accepted: "finite and >= 0 (metres)".into(),
-            got: depth_tolerance.to_string(),
-        });
-    }
+    check_depth_tolerance(depth_tolerance)?;
     initials
         .par_iter()
         .map(|initial| {
@@ -110,6 +104,20 @@ mod tests {
         (scene, normals, model, model_normals)
     }
 
+    /// ICP on the seen points from one start, with a 4 mm depth slack.
+    fn seen_from(
+        index: &SceneIndex,
+        maps: &DepthMaps,
+        model: &[[f64; 3]],
+        model_normals: &[[f64; 3]],
+        start: Transform,
+        options: &IcpOptions,
+    ) -> IcpResult {
+        let mut runs =
+            icp_seen_batch(index, maps, model, model_normals, &[start], 0.004, options).unwrap();
+        runs.remove(0)
+    }
+
     #[test]
     fn hidden_model_points_do_not_pull_the_pose_to_a_neighbour() {
         let (scene, normals, model, model_normals) = scene_and_model();
@@ -125,28 +133,15 @@ mod tests {
             ..IcpOptions::default()
         };
         let all = index.icp(&model, &model_normals, start, &options).unwrap();
-        let seen = icp_seen_batch(
-            &index,
-            &maps,
-            &model,
-            &model_normals,
-            &[start],
-            0.004,
-            &options,
-        )
-        .unwrap();
+        let seen = seen_from(&index, &maps, &model, &model_normals, start, &options);
         // The far side's pairs with the neighbour hold plain ICP off the front face.
         assert!(
             all.transform[1][3] > 0.001,
             "plain ICP: {:?}",
             all.transform
         );
-        assert!(
-            seen[0].transform[1][3].abs() < 0.0005,
-            "{:?}",
-            seen[0].transform
-        );
-        assert!(seen[0].transform[0][3].abs() < 0.0005 && seen[0].transform[2][3].abs() < 0.0005);
+        assert!(seen.transform[1][3].abs() < 0.0005, "{:?}", seen.transform);
+        assert!(seen.transform[0][3].abs() < 0.0005 && seen.transform[2][3].abs() < 0.0005);
     }
 
     #[test]
@@ -164,17 +159,8 @@ mod tests {
         let mut start = IDENTITY;
         start[1][3] = 0.003;
         let all = index.icp(&model, &model_normals, start, &options).unwrap();
-        let seen = icp_seen_batch(
-            &index,
-            &maps,
-            &model,
-            &model_normals,
-            &[start],
-            0.004,
-            &options,
-        )
-        .unwrap();
-        assert_eq!(seen[0].transform, all.transform);
+        let seen = seen_from(&index, &maps, &model, &model_normals, start, &options);
+        assert_eq!(seen.transform, all.transform);
     }
 
     #[test]

@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use crate::error::{Result, SpectralError};
 use crate::icp::{validate_cloud, validate_points, SceneIndex};
 use crate::rigid::{add, apply, dot, rigid_parts, sub, Transform};
-use crate::visibility::DepthMaps;
+use crate::visibility::{check_depth_tolerance, DepthMaps};
 
 /// From this many model points on, the points are scored in parallel.
 const PARALLEL_MIN_POINTS: usize = 4096;
@@ -192,13 +192,7 @@ pub fn visible_surface_scores(
     let model_normals =
         validate_cloud(model_points, model_normals, "model_points", "model_normals")?;
     check_tolerances(inlier_distance, normal_cos)?;
-    if !(depth_tolerance.is_finite() && depth_tolerance >= 0.0) {
-        return Err(SpectralError::OutOfRange {
-            what: "depth_tolerance",
-            accepted: "finite and >= 0 (metres)".into(),
-            got: depth_tolerance.to_string(),
-        });
-    }
+    check_depth_tolerance(depth_tolerance)?;
     let parts = rigid_parts_of(transforms)?;
     let explains = Explains::new(scene, inlier_distance);
     Ok(parts

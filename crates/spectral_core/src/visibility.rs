@@ -62,6 +62,19 @@ struct Frame {
     depth: Vec<f64>,
 }
 
+/// Checks the depth slack (m) of the visibility tests: finite and >= 0.
+pub(crate) fn check_depth_tolerance(depth_tolerance: f64) -> Result<()> {
+    if depth_tolerance.is_finite() && depth_tolerance >= 0.0 {
+        Ok(())
+    } else {
+        Err(SpectralError::OutOfRange {
+            what: "depth_tolerance",
+            accepted: "finite and >= 0 (metres)".into(),
+            got: depth_tolerance.to_string(),
+        })
+    }
+}
+
 /// Per-camera depth maps of a scene cloud.
 #[derive(Debug, Clone)]
 pub struct DepthMaps {
