@@ -89,9 +89,11 @@ QUICK_OVERHANG_WEIGHT = 10.0
 QUICK_ONLY_REFINEMENTS = 2
 #: ICP iterations on every refined candidate (coarse model points), and on the
 #: FINE_REFINEMENTS best of them by a score LENIENT_FACTOR times as tolerant.
+#: With the default refinements that is all of them: the lenient score after
+#: the coarse ICP can rank a right pose fourth (a mug in a simulated heap).
 COARSE_ICP_ITERATIONS = 8
 FINE_ICP_ITERATIONS = 20
-FINE_REFINEMENTS = 3
+FINE_REFINEMENTS = 8
 LENIENT_FACTOR = 1.5
 #: Scene surface overhangs the posed model when it lies this far (m) past the
 #: model (beyond its sampling gaps), within OVERHANG_PLANE_TOLERANCE of the
