@@ -76,7 +76,7 @@ pub fn phase_correlation(
         let spec_f = VoxelGridSpec::new([0.0; 3], resolution, shape_f)?;
         let spec_g = VoxelGridSpec::new([0.0; 3], resolution, shape_g)?;
         phase_correlate(
-            &VoxelSpectrum::from_values(spec_f, f)?,
+            &VoxelSpectrum::<f64>::from_values(spec_f, f)?,
             &VoxelSpectrum::from_values(spec_g, g)?,
         )
     })?;

@@ -1,6 +1,7 @@
 //! Timing of the R^3 translation search: one phase correlation (two forward
 //! FFTs, cross power spectrum, inverse FFT, peak search) and the forward FFT
-//! alone, at 64^3 and 128^3.
+//! alone, at 64^3 and 128^3; the pose search's step (scene spectrum reused)
+//! in double and in single precision, side by side.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::{Rng, SeedableRng};
@@ -24,7 +25,7 @@ fn bench(c: &mut Criterion) {
         let shape = [n; 3];
         let f = occupancy(n * n * n, 1);
         let g = occupancy(n * n * n, 2);
-        let plan = Fft3Plan::cached(shape).unwrap();
+        let plan = Fft3Plan::<f64>::cached(shape).unwrap();
         group.bench_with_input(BenchmarkId::new("forward_fft", n), &f, |b, f| {
             b.iter(|| plan.forward(black_box(f)).unwrap())
         });
@@ -33,11 +34,19 @@ fn bench(c: &mut Criterion) {
         });
         // The pose search's inner step: scene spectrum reused, model transformed.
         let spec = VoxelGridSpec::new([0.0; 3], 0.01, shape).unwrap();
-        let scene = VoxelSpectrum::from_values(spec, &f).unwrap();
+        let scene = VoxelSpectrum::<f64>::from_values(spec, &f).unwrap();
         group.bench_with_input(BenchmarkId::new("reused_scene", n), &g, |b, g| {
             b.iter(|| {
-                let model = VoxelSpectrum::from_values(spec, black_box(g)).unwrap();
+                let model = VoxelSpectrum::<f64>::from_values(spec, black_box(g)).unwrap();
                 phase_correlate(&scene, &model).unwrap()
+            })
+        });
+        // The same in single precision, as the pose search runs it.
+        let scene_f32 = VoxelSpectrum::<f32>::from_values(spec, &f).unwrap();
+        group.bench_with_input(BenchmarkId::new("reused_scene_f32", n), &g, |b, g| {
+            b.iter(|| {
+                let model = VoxelSpectrum::<f32>::from_values(spec, black_box(g)).unwrap();
+                phase_correlate(&scene_f32, &model).unwrap()
             })
         });
     }

@@ -1,5 +1,5 @@
 //! Real-to-complex 3-D FFT over row-major `[nx][ny][nz]` grids (z fastest),
-//! the work horse of the R^3 phase correlation.
+//! the work horse of the R^3 phase correlation, in f64 or f32 ([`FftFloat`]).
 //!
 //! The forward transform runs per x-slab: real-to-complex rows along z
 //! (`realfft`), a slab transpose to `[kz][y]`, complex rows along y
@@ -15,9 +15,10 @@ use std::collections::HashMap;
 use std::fmt;
 use std::sync::{Arc, Mutex, OnceLock};
 
-use num_complex::Complex64;
+use num_complex::Complex;
 use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::num_traits::{Float, Zero};
 use rustfft::{Fft, FftPlanner};
 
 use crate::error::{Result, SpectralError};
@@ -38,7 +39,50 @@ const CACHE_CAPACITY: usize = 16;
 /// Buffers of each kind a plan keeps for reuse.
 const POOL_CAPACITY: usize = 4;
 
-const ZERO: Complex64 = Complex64::new(0.0, 0.0);
+/// The real types the transforms run in: f64 where the numbers are the
+/// result, f32 where a search only needs the peak (half the memory traffic
+/// and twice the SIMD lanes of f64).
+pub trait FftFloat: rustfft::FftNum + Float + Default + std::ops::MulAssign {
+    /// The process-wide cache of [`Fft3Plan::cached`] for this type.
+    fn plan_cache() -> &'static PlanCache<Self>;
+    /// `v` rounded to this type.
+    fn narrow(v: f64) -> Self;
+    /// `self` as f64 (exact).
+    fn widen(self) -> f64;
+}
+
+/// Shared plans by shape.
+pub type PlanCache<T> = Mutex<HashMap<[usize; 3], Arc<Fft3Plan<T>>>>;
+
+impl FftFloat for f64 {
+    fn plan_cache() -> &'static PlanCache<Self> {
+        static CACHE: OnceLock<PlanCache<f64>> = OnceLock::new();
+        CACHE.get_or_init(|| Mutex::new(HashMap::new()))
+    }
+    fn narrow(v: f64) -> Self {
+        v
+    }
+    fn widen(self) -> f64 {
+        self
+    }
+}
+
+impl FftFloat for f32 {
+    fn plan_cache() -> &'static PlanCache<Self> {
+        static CACHE: OnceLock<PlanCache<f32>> = OnceLock::new();
+        CACHE.get_or_init(|| Mutex::new(HashMap::new()))
+    }
+    fn narrow(v: f64) -> Self {
+        v as f32
+    }
+    fn widen(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+fn zero<T: FftFloat>() -> Complex<T> {
+    Complex::zero()
+}
 
 /// The half spectrum of a real `[nx][ny][nz]` grid.
 ///
@@ -47,12 +91,12 @@ const ZERO: Complex64 = Complex64::new(0.0, 0.0);
 /// the conjugates of stored ones and are not kept. Elementwise operations
 /// between two spectra of the same shape need nothing more than this.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Spectrum3 {
+pub struct Spectrum3<T: FftFloat = f64> {
     shape: [usize; 3],
-    data: Vec<Complex64>,
+    data: Vec<Complex<T>>,
 }
 
-impl Spectrum3 {
+impl<T: FftFloat> Spectrum3<T> {
     /// Real-space shape `[nx, ny, nz]` of the grid this spectrum belongs to.
     pub fn shape(&self) -> [usize; 3] {
         self.shape
@@ -64,12 +108,12 @@ impl Spectrum3 {
     }
 
     /// The stored bins in the layout documented on the type.
-    pub fn data(&self) -> &[Complex64] {
+    pub fn data(&self) -> &[Complex<T>] {
         &self.data
     }
 
     /// Mutable access for elementwise operations (products, filters).
-    pub fn data_mut(&mut self) -> &mut [Complex64] {
+    pub fn data_mut(&mut self) -> &mut [Complex<T>] {
         &mut self.data
     }
 
@@ -82,17 +126,17 @@ impl Spectrum3 {
 
     /// Assembles a spectrum from its buffer (crate-internal: callers
     /// guarantee the layout and length).
-    pub(crate) fn from_parts(shape: [usize; 3], data: Vec<Complex64>) -> Self {
+    pub(crate) fn from_parts(shape: [usize; 3], data: Vec<Complex<T>>) -> Self {
         Self { shape, data }
     }
 
     /// The owned buffer, for handing it back to a plan's pool.
-    pub(crate) fn data_vec_mut(&mut self) -> &mut Vec<Complex64> {
+    pub(crate) fn data_vec_mut(&mut self) -> &mut Vec<Complex<T>> {
         &mut self.data
     }
 
     /// Bin `(kx, ky, kz)`, or `None` when it is not stored.
-    pub fn get(&self, kx: usize, ky: usize, kz: usize) -> Option<Complex64> {
+    pub fn get(&self, kx: usize, ky: usize, kz: usize) -> Option<Complex<T>> {
         self.index_of(kx, ky, kz).map(|i| self.data[i])
     }
 }
@@ -100,22 +144,22 @@ impl Spectrum3 {
 /// FFT plans for one 3-D shape, built once and reused: planning is far more
 /// expensive than a transform of a small grid, and the pose search runs
 /// hundreds of transforms of one shape.
-pub struct Fft3Plan {
+pub struct Fft3Plan<T: FftFloat = f64> {
     shape: [usize; 3],
-    r2c: Arc<dyn RealToComplex<f64>>,
-    c2r: Arc<dyn ComplexToReal<f64>>,
-    fy: Arc<dyn Fft<f64>>,
-    iy: Arc<dyn Fft<f64>>,
-    fx: Arc<dyn Fft<f64>>,
-    ix: Arc<dyn Fft<f64>>,
+    r2c: Arc<dyn RealToComplex<T>>,
+    c2r: Arc<dyn ComplexToReal<T>>,
+    fy: Arc<dyn Fft<T>>,
+    iy: Arc<dyn Fft<T>>,
+    fx: Arc<dyn Fft<T>>,
+    ix: Arc<dyn Fft<T>>,
     /// Buffers of `spectrum_len()` bins kept between calls: faulting in
     /// fresh pages of a large allocation costs more than a transform pass.
-    pool: Mutex<Vec<Vec<Complex64>>>,
+    pool: Mutex<Vec<Vec<Complex<T>>>>,
     /// Real buffers of `len()` samples, for the same reason.
-    real_pool: Mutex<Vec<Vec<f64>>>,
+    real_pool: Mutex<Vec<Vec<T>>>,
 }
 
-impl fmt::Debug for Fft3Plan {
+impl<T: FftFloat> fmt::Debug for Fft3Plan<T> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Fft3Plan")
             .field("shape", &self.shape)
@@ -124,22 +168,22 @@ impl fmt::Debug for Fft3Plan {
 }
 
 /// Per-task buffers of the slab passes (z and y transforms).
-struct SlabScratch {
-    real_row: Vec<f64>,
-    half_row: Vec<Complex64>,
-    real_scratch: Vec<Complex64>,
-    complex_scratch: Vec<Complex64>,
-    slabs: Vec<Complex64>,
+struct SlabScratch<T: FftFloat> {
+    real_row: Vec<T>,
+    half_row: Vec<Complex<T>>,
+    real_scratch: Vec<Complex<T>>,
+    complex_scratch: Vec<Complex<T>>,
+    slabs: Vec<Complex<T>>,
 }
 
-impl Fft3Plan {
+impl<T: FftFloat> Fft3Plan<T> {
     /// Plans the transforms of a `[nx, ny, nz]` grid. Every extent must be at
     /// least 1; the working memory of one transform must fit (else `TooLarge`).
     pub fn new(shape: [usize; 3]) -> Result<Self> {
         Self::check_shape(shape)?;
         let [nx, ny, nz] = shape;
-        let mut real_planner = RealFftPlanner::<f64>::new();
-        let mut planner = FftPlanner::<f64>::new();
+        let mut real_planner = RealFftPlanner::<T>::new();
+        let mut planner = FftPlanner::<T>::new();
         Ok(Self {
             shape,
             r2c: real_planner.plan_fft_forward(nz),
@@ -156,8 +200,7 @@ impl Fft3Plan {
     /// A shared plan for `shape` from a small process-wide cache, so callers
     /// that transform many grids of one shape plan only once.
     pub fn cached(shape: [usize; 3]) -> Result<Arc<Self>> {
-        static CACHE: OnceLock<Mutex<HashMap<[usize; 3], Arc<Fft3Plan>>>> = OnceLock::new();
-        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+        let cache = T::plan_cache();
         // A poisoned lock only means another thread panicked mid-insert; the
         // map itself is still valid.
         let mut map = cache.lock().unwrap_or_else(|e| e.into_inner());
@@ -205,20 +248,20 @@ impl Fft3Plan {
             .checked_mul(shape[1])
             .and_then(|v| v.checked_mul(shape[2] / 2 + 1));
         let bytes = bins
-            .and_then(|b| b.checked_mul(2 * std::mem::size_of::<Complex64>()))
+            .and_then(|b| b.checked_mul(2 * std::mem::size_of::<Complex<T>>()))
             .map_or(u64::MAX, |b| b as u64);
         ensure_fits("3-D FFT working memory", bytes)
     }
 
     /// A buffer of `spectrum_len()` bins from the pool; its contents are
     /// arbitrary, callers overwrite every bin.
-    pub(crate) fn take_work(&self) -> Vec<Complex64> {
+    pub(crate) fn take_work(&self) -> Vec<Complex<T>> {
         let pooled = self.pool.lock().unwrap_or_else(|e| e.into_inner()).pop();
-        pooled.unwrap_or_else(|| zeroed(self.spectrum_len(), ZERO))
+        pooled.unwrap_or_else(|| zeroed(self.spectrum_len(), zero()))
     }
 
     /// Returns a buffer to the pool (a few are kept, the rest freed).
-    fn recycle(&self, work: Vec<Complex64>) {
+    fn recycle(&self, work: Vec<Complex<T>>) {
         if work.len() != self.spectrum_len() {
             return;
         }
@@ -229,18 +272,18 @@ impl Fft3Plan {
     }
 
     /// A real buffer of `len()` samples from the pool (contents arbitrary).
-    fn take_real(&self) -> Vec<f64> {
+    fn take_real(&self) -> Vec<T> {
         let pooled = self
             .real_pool
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .pop();
-        pooled.unwrap_or_else(|| zeroed(self.len(), 0.0))
+        pooled.unwrap_or_else(|| zeroed(self.len(), T::zero()))
     }
 
     /// Hands a real grid of this plan's shape (e.g. a spent correlation
     /// surface) back for reuse as the output of a later [`Fft3Plan::inverse`].
-    pub fn recycle_real(&self, values: Vec<f64>) {
+    pub fn recycle_real(&self, values: Vec<T>) {
         if values.len() != self.len() {
             return;
         }
@@ -256,7 +299,7 @@ impl Fft3Plan {
         (items / (4 * rayon::current_num_threads())).max(1)
     }
 
-    fn slab_scratch(&self) -> SlabScratch {
+    fn slab_scratch(&self) -> SlabScratch<T> {
         let nz = self.shape[2];
         let nzc = nz / 2 + 1;
         let real_scratch = self.r2c.get_scratch_len().max(self.c2r.get_scratch_len());
@@ -265,10 +308,10 @@ impl Fft3Plan {
             .get_inplace_scratch_len()
             .max(self.iy.get_inplace_scratch_len());
         SlabScratch {
-            real_row: vec![0.0; nz],
-            half_row: vec![ZERO; nzc],
-            real_scratch: vec![ZERO; real_scratch],
-            complex_scratch: vec![ZERO; complex_scratch],
+            real_row: vec![T::zero(); nz],
+            half_row: vec![zero(); nzc],
+            real_scratch: vec![zero(); real_scratch],
+            complex_scratch: vec![zero(); complex_scratch],
             slabs: Vec::new(),
         }
     }
@@ -276,7 +319,7 @@ impl Fft3Plan {
     /// Forward transform of row-major `[nx][ny][nz]` real data (unnormalised).
     /// Errors: wrong length (`ShapeMismatch`), NaN/inf (`NonFinite`),
     /// insufficient memory (`TooLarge`).
-    pub fn forward(&self, input: &[f64]) -> Result<Spectrum3> {
+    pub fn forward(&self, input: &[f64]) -> Result<Spectrum3<T>> {
         let [nx, ny, nz] = self.shape;
         if input.len() != self.len() {
             return Err(SpectralError::ShapeMismatch {
@@ -306,17 +349,19 @@ impl Fft3Plan {
                     // A rotated model fills a few slabs and rows of a scene-sized
                     // grid; the transform of zeros is zero, so those are skipped.
                     if slab.iter().all(|&v| v == 0.0) {
-                        out.fill(ZERO);
+                        out.fill(zero());
                         return;
                     }
                     for (y, row) in slab.chunks_exact(nz).enumerate() {
                         if row.iter().all(|&v| v == 0.0) {
                             for kz in 0..nzc {
-                                out[kz * ny + y] = ZERO;
+                                out[kz * ny + y] = zero();
                             }
                             continue;
                         }
-                        s.real_row.copy_from_slice(row);
+                        for (to, &from) in s.real_row.iter_mut().zip(row) {
+                            *to = T::narrow(from);
+                        }
                         self.r2c
                             .process_with_scratch(
                                 &mut s.real_row,
@@ -340,7 +385,7 @@ impl Fft3Plan {
             .enumerate()
             .with_min_len(Self::min_task_len(blocks))
             .for_each_init(
-                || vec![ZERO; self.fx.get_inplace_scratch_len()],
+                || vec![zero(); self.fx.get_inplace_scratch_len()],
                 |scratch, (block, chunk)| {
                     let c0 = block * COL_BLOCK;
                     let width = chunk.len() / nx;
@@ -365,7 +410,7 @@ impl Fft3Plan {
     /// The imaginary parts that a real signal's spectrum cannot have (on the
     /// `kz = 0` and `kz = nz/2` planes) are ignored, i.e. the real part of the
     /// full inverse is returned.
-    pub fn inverse(&self, spectrum: &Spectrum3) -> Result<Vec<f64>> {
+    pub fn inverse(&self, spectrum: &Spectrum3<T>) -> Result<Vec<T>> {
         self.check_spectrum(spectrum)?;
         // Copy into a pooled buffer rather than a fresh clone (page faults).
         let mut data = self.take_work();
@@ -377,13 +422,13 @@ impl Fft3Plan {
 
     /// As [`Fft3Plan::inverse`] but consumes the spectrum and uses its buffer
     /// as working memory, saving one copy (the phase correlation's path).
-    pub fn inverse_owned(&self, spectrum: Spectrum3) -> Result<Vec<f64>> {
+    pub fn inverse_owned(&self, spectrum: Spectrum3<T>) -> Result<Vec<T>> {
         self.check_spectrum(&spectrum)?;
         Self::check_shape(self.shape)?;
         let [nx, ny, nz] = self.shape;
         let nzc = nz / 2 + 1;
         let ncols = nzc * ny;
-        let scale = 1.0 / self.len() as f64;
+        let scale = T::one() / T::narrow(self.len() as f64);
         let mut data = spectrum.data;
         debug_assert_eq!(data.len(), ncols * nx);
 
@@ -392,7 +437,7 @@ impl Fft3Plan {
         data.par_chunks_mut(COL_BLOCK * nx)
             .with_min_len(Self::min_task_len(blocks))
             .for_each_init(
-                || vec![ZERO; self.ix.get_inplace_scratch_len()],
+                || vec![zero(); self.ix.get_inplace_scratch_len()],
                 |scratch, chunk| self.ix.process_with_scratch(chunk, scratch),
             );
 
@@ -408,7 +453,7 @@ impl Fft3Plan {
                 |s, (block, chunk)| {
                     let x0 = block * SLAB_BLOCK;
                     let nslab = chunk.len() / (ny * nz);
-                    s.slabs.resize(nslab * ncols, ZERO);
+                    s.slabs.resize(nslab * ncols, zero());
                     for c in 0..ncols {
                         let src = &data_ref[c * nx + x0..c * nx + x0 + nslab];
                         for (j, v) in src.iter().enumerate() {
@@ -427,9 +472,9 @@ impl Fft3Plan {
                             }
                             // A real row's DC (and Nyquist) bin is real; drop
                             // the rounding residue that realfft would reject.
-                            s.half_row[0].im = 0.0;
+                            s.half_row[0].im = T::zero();
                             if nz % 2 == 0 {
-                                s.half_row[nzc - 1].im = 0.0;
+                                s.half_row[nzc - 1].im = T::zero();
                             }
                             self.c2r
                                 .process_with_scratch(&mut s.half_row, row, &mut s.real_scratch)
@@ -444,13 +489,13 @@ impl Fft3Plan {
     }
 
     /// Hands a spent spectrum's buffer to the plan for reuse as work memory.
-    pub fn recycle_spectrum(&self, spectrum: Spectrum3) {
+    pub fn recycle_spectrum(&self, spectrum: Spectrum3<T>) {
         if spectrum.shape == self.shape && spectrum.data.len() == self.spectrum_len() {
             self.recycle(spectrum.data);
         }
     }
 
-    fn check_spectrum(&self, spectrum: &Spectrum3) -> Result<()> {
+    fn check_spectrum(&self, spectrum: &Spectrum3<T>) -> Result<()> {
         if spectrum.shape != self.shape || spectrum.data.len() != self.spectrum_len() {
             return Err(SpectralError::ShapeMismatch {
                 what: "spectrum",
@@ -464,7 +509,7 @@ impl Fft3Plan {
 
 /// Index of the first NaN/inf value. Scans blocks in parallel with a
 /// vectorisable test per block; only a failing block is searched elementwise.
-pub(crate) fn first_non_finite(values: &[f64]) -> Option<usize> {
+pub(crate) fn first_non_finite<T: Float + Send + Sync>(values: &[T]) -> Option<usize> {
     const BLOCK: usize = 1 << 12;
     values
         .par_chunks(BLOCK)
@@ -487,6 +532,9 @@ fn zeroed<T: Copy + Send + Sync>(len: usize, value: T) -> Vec<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use num_complex::Complex64;
+
+    const ZERO: Complex64 = Complex64::new(0.0, 0.0);
     use std::f64::consts::PI;
 
     fn pseudo_random(n: usize, seed: u64) -> Vec<f64> {
@@ -529,7 +577,7 @@ mod tests {
             [2, 3, 1],
             [9, 7, 3],
         ] {
-            let plan = Fft3Plan::new(shape).unwrap();
+            let plan = Fft3Plan::<f64>::new(shape).unwrap();
             let input = pseudo_random(plan.len(), 7);
             let spectrum = plan.forward(&input).unwrap();
             for kz in 0..shape[2] / 2 + 1 {
@@ -548,11 +596,33 @@ mod tests {
         }
     }
 
+    /// Single precision gives the same transform to its rounding.
+    #[test]
+    fn single_precision_agrees_with_double() {
+        let shape = [9, 12, 10];
+        let input = pseudo_random(shape.iter().product(), 3);
+        let double = Fft3Plan::<f64>::new(shape).unwrap();
+        let single = Fft3Plan::<f32>::new(shape).unwrap();
+        let (a, b) = (
+            double.forward(&input).unwrap(),
+            single.forward(&input).unwrap(),
+        );
+        let largest = a.data().iter().map(|v| v.norm()).fold(0.0, f64::max);
+        for (x, y) in a.data().iter().zip(b.data()) {
+            let y = Complex64::new(y.re.widen(), y.im.widen());
+            assert!((x - y).norm() < 1e-5 * largest, "{x} against {y}");
+        }
+        let back = single.inverse(&b).unwrap();
+        for (x, y) in input.iter().zip(&back) {
+            assert!((x - y.widen()).abs() < 1e-5, "{x} against {y}");
+        }
+    }
+
     /// Zero slabs and rows take a short cut; the spectrum is still the DFT.
     #[test]
     fn sparse_grids_match_the_direct_dft() {
         let shape = [6, 5, 8];
-        let plan = Fft3Plan::new(shape).unwrap();
+        let plan = Fft3Plan::<f64>::new(shape).unwrap();
         let mut input = pseudo_random(plan.len(), 11);
         for (i, v) in input.iter_mut().enumerate() {
             let (x, y) = (i / (5 * 8), (i / 8) % 5);
@@ -577,14 +647,14 @@ mod tests {
     #[test]
     fn rejects_bad_input() {
         assert!(matches!(
-            Fft3Plan::new([0, 4, 4]),
+            Fft3Plan::<f64>::new([0, 4, 4]),
             Err(SpectralError::OutOfRange { .. })
         ));
         assert!(matches!(
-            Fft3Plan::new([1 << 21, 1 << 21, 1 << 21]),
+            Fft3Plan::<f64>::new([1 << 21, 1 << 21, 1 << 21]),
             Err(SpectralError::TooLarge { .. })
         ));
-        let plan = Fft3Plan::new([2, 2, 2]).unwrap();
+        let plan = Fft3Plan::<f64>::new([2, 2, 2]).unwrap();
         assert!(matches!(
             plan.forward(&[0.0; 7]),
             Err(SpectralError::ShapeMismatch { .. })
@@ -598,7 +668,7 @@ mod tests {
                 index: 5
             })
         );
-        let other = Fft3Plan::new([2, 2, 4]).unwrap();
+        let other = Fft3Plan::<f64>::new([2, 2, 4]).unwrap();
         let spectrum = other.forward(&[0.0; 16]).unwrap();
         assert!(matches!(
             plan.inverse(&spectrum),
@@ -608,8 +678,8 @@ mod tests {
 
     #[test]
     fn cached_plans_are_shared() {
-        let a = Fft3Plan::cached([4, 4, 4]).unwrap();
-        let b = Fft3Plan::cached([4, 4, 4]).unwrap();
+        let a = Fft3Plan::<f64>::cached([4, 4, 4]).unwrap();
+        let b = Fft3Plan::<f64>::cached([4, 4, 4]).unwrap();
         assert!(Arc::ptr_eq(&a, &b));
     }
 }

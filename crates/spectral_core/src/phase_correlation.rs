@@ -10,11 +10,10 @@
 
 use std::sync::Arc;
 
-use num_complex::Complex64;
 use rayon::prelude::*;
 
 use crate::error::{Result, SpectralError};
-use crate::fft3::{Fft3Plan, Spectrum3};
+use crate::fft3::{Fft3Plan, FftFloat, Spectrum3};
 use crate::memory::ensure_fits;
 use crate::voxel::{VoxelGrid, VoxelGridSpec};
 
@@ -32,13 +31,13 @@ const NORMALISE_CHUNK: usize = 1 << 12;
 /// spectrum is correlated against hundreds of rotated model grids, so its FFT
 /// must not be redone per model.
 #[derive(Clone, Debug)]
-pub struct VoxelSpectrum {
+pub struct VoxelSpectrum<T: FftFloat = f64> {
     spec: VoxelGridSpec,
-    spectrum: Spectrum3,
-    plan: Arc<Fft3Plan>,
+    spectrum: Spectrum3<T>,
+    plan: Arc<Fft3Plan<T>>,
 }
 
-impl Drop for VoxelSpectrum {
+impl<T: FftFloat> Drop for VoxelSpectrum<T> {
     /// Returns the spectrum's buffer to the plan: the next grid of this shape
     /// is transformed into it instead of into freshly faulted memory.
     fn drop(&mut self) {
@@ -48,7 +47,7 @@ impl Drop for VoxelSpectrum {
     }
 }
 
-impl VoxelSpectrum {
+impl<T: FftFloat> VoxelSpectrum<T> {
     /// Transforms a voxel grid (its values must match its spec and be finite).
     pub fn new(grid: &VoxelGrid) -> Result<Self> {
         Self::from_values(grid.spec, &grid.values)
@@ -81,7 +80,7 @@ impl VoxelSpectrum {
     }
 
     /// The half spectrum (layout documented on [`Spectrum3`]).
-    pub fn spectrum(&self) -> &Spectrum3 {
+    pub fn spectrum(&self) -> &Spectrum3<T> {
         &self.spectrum
     }
 }
@@ -107,7 +106,10 @@ pub struct TranslationPeak {
 /// Phase correlation of a precomputed scene spectrum with a model spectrum.
 /// Both must share shape and resolution (origins may differ), else
 /// `ShapeMismatch`.
-pub fn phase_correlate(scene: &VoxelSpectrum, model: &VoxelSpectrum) -> Result<TranslationPeak> {
+pub fn phase_correlate<T: FftFloat>(
+    scene: &VoxelSpectrum<T>,
+    model: &VoxelSpectrum<T>,
+) -> Result<TranslationPeak> {
     let (delta, peak) = phase_correlate_surface(scene, model)?;
     scene.plan.recycle_real(delta);
     Ok(peak)
@@ -116,9 +118,9 @@ pub fn phase_correlate(scene: &VoxelSpectrum, model: &VoxelSpectrum) -> Result<T
 /// The `count` best translations (see [`translation_peaks`]) of a model
 /// against a precomputed scene spectrum, best first.
 /// Only shifts `within` the bounds (all when None) are peaks.
-pub fn phase_correlate_peaks(
-    scene: &VoxelSpectrum,
-    model: &VoxelSpectrum,
+pub fn phase_correlate_peaks<T: FftFloat>(
+    scene: &VoxelSpectrum<T>,
+    model: &VoxelSpectrum<T>,
     count: usize,
     min_separation: usize,
     within: Option<&ShiftBounds>,
@@ -139,10 +141,10 @@ pub fn phase_correlate_peaks(
 
 /// As [`phase_correlate`], also returning the correlation surface `delta`
 /// (row-major `[x][y][z]`, cyclic shifts).
-pub fn phase_correlate_surface(
-    scene: &VoxelSpectrum,
-    model: &VoxelSpectrum,
-) -> Result<(Vec<f64>, TranslationPeak)> {
+pub fn phase_correlate_surface<T: FftFloat>(
+    scene: &VoxelSpectrum<T>,
+    model: &VoxelSpectrum<T>,
+) -> Result<(Vec<T>, TranslationPeak)> {
     check_compatible(&scene.spec, &model.spec)?;
     let delta = correlation_surface(&scene.plan, &scene.spectrum, &model.spectrum)?;
     let peak = translation_peak(&delta, scene.spec.shape, scene.spec.resolution)?;
@@ -153,7 +155,7 @@ pub fn phase_correlate_surface(
 /// [`VoxelSpectrum`] + [`phase_correlate`] when one grid is reused).
 pub fn phase_correlation(f: &VoxelGrid, g: &VoxelGrid) -> Result<TranslationPeak> {
     check_compatible(&f.spec, &g.spec)?;
-    phase_correlate(&VoxelSpectrum::new(f)?, &VoxelSpectrum::new(g)?)
+    phase_correlate(&VoxelSpectrum::<f64>::new(f)?, &VoxelSpectrum::new(g)?)
 }
 
 /// Phase correlation of raw row-major `[x][y][z]` arrays of `shape` (the
@@ -172,7 +174,7 @@ pub fn phase_correlation_grids(
             got: format!("{} values", g.len()),
         });
     }
-    let scene = VoxelSpectrum::from_values(spec, f)?;
+    let scene = VoxelSpectrum::<f64>::from_values(spec, f)?;
     let model = VoxelSpectrum::from_values(spec, g)?;
     phase_correlate_surface(&scene, &model)
 }
@@ -191,9 +193,13 @@ fn check_compatible(a: &VoxelGridSpec, b: &VoxelGridSpec) -> Result<()> {
 
 /// `delta = IFFT(F conj(G) / |F conj(G)|)`, normalised so identical inputs
 /// give a peak of 1.
-fn correlation_surface(plan: &Fft3Plan, f: &Spectrum3, g: &Spectrum3) -> Result<Vec<f64>> {
-    let bytes = (plan.spectrum_len() * std::mem::size_of::<Complex64>()
-        + plan.len() * std::mem::size_of::<f64>()) as u64;
+fn correlation_surface<T: FftFloat>(
+    plan: &Fft3Plan<T>,
+    f: &Spectrum3<T>,
+    g: &Spectrum3<T>,
+) -> Result<Vec<T>> {
+    let bytes = (plan.spectrum_len() * 2 * std::mem::size_of::<T>()
+        + plan.len() * std::mem::size_of::<T>()) as u64;
     ensure_fits("phase correlation", bytes)?;
     let mut cross = plan.take_work();
     let max_sq = cross
@@ -203,18 +209,20 @@ fn correlation_surface(plan: &Fft3Plan, f: &Spectrum3, g: &Spectrum3) -> Result<
             *c = a * b.conj();
             c.norm_sqr()
         })
-        .reduce(|| 0.0, f64::max);
-    let floor_sq = max_sq * RELATIVE_MAGNITUDE_FLOOR * RELATIVE_MAGNITUDE_FLOOR;
+        .reduce(T::zero, T::max);
+    // Below the type's rounding a bin's phase is noise, whatever the floor.
+    let floor = T::narrow(RELATIVE_MAGNITUDE_FLOOR).max(T::epsilon());
+    let floor_sq = max_sq * floor * floor;
     // A plain loop over chunks, the scale chosen without a branch: the
     // compiler vectorises the square roots and divisions (the dear part).
     cross.par_chunks_mut(NORMALISE_CHUNK).for_each(|chunk| {
         for c in chunk {
             let m = c.norm_sqr();
-            let inverse = 1.0 / m.sqrt();
-            let scale = if m > floor_sq && m > 0.0 {
+            let inverse = T::one() / m.sqrt();
+            let scale = if m > floor_sq && m > T::zero() {
                 inverse
             } else {
-                0.0
+                T::zero()
             };
             c.re *= scale;
             c.im *= scale;
@@ -226,8 +234,8 @@ fn correlation_surface(plan: &Fft3Plan, f: &Spectrum3, g: &Spectrum3) -> Result<
 /// Peak of a correlation surface `delta` (row-major `[x][y][z]` of `shape`,
 /// cyclic shifts), refined below the voxel, with translations scaled by
 /// `resolution`. Errors: wrong length, NaN/inf in `delta`, bad resolution.
-pub fn translation_peak(
-    delta: &[f64],
+pub fn translation_peak<T: FftFloat>(
+    delta: &[T],
     shape: [usize; 3],
     resolution: f64,
 ) -> Result<TranslationPeak> {
@@ -247,7 +255,7 @@ pub fn translation_peak(
             best
         })
         .reduce(
-            || (usize::MAX, f64::NEG_INFINITY),
+            || (usize::MAX, T::neg_infinity()),
             |a, b| {
                 if b.1 > a.1 || (b.1 == a.1 && b.0 < a.0) {
                     b
@@ -256,11 +264,11 @@ pub fn translation_peak(
                 }
             },
         );
-    Ok(refined_peak(delta, &spec, best, delta_max))
+    Ok(refined_peak(delta, &spec, best, delta_max.widen()))
 }
 
 /// A correlation surface must fill its grid with finite values.
-fn check_surface(delta: &[f64], spec: &VoxelGridSpec) -> Result<()> {
+fn check_surface<T: FftFloat>(delta: &[T], spec: &VoxelGridSpec) -> Result<()> {
     if delta.len() != spec.len() {
         return Err(SpectralError::ShapeMismatch {
             what: "correlation surface",
@@ -287,8 +295,8 @@ pub type ShiftBounds = [(i64, i64); 3];
 /// Only shifts `within` the bounds (all when None) count. `delta` is used as
 /// scratch space (cells near each peak are cleared).
 /// Errors: as [`translation_peak`], and bounds that hold no cell.
-pub fn translation_peaks(
-    delta: &mut [f64],
+pub fn translation_peaks<T: FftFloat>(
+    delta: &mut [T],
     shape: [usize; 3],
     resolution: f64,
     count: usize,
@@ -327,7 +335,7 @@ pub fn translation_peaks(
         }
         // Serial: this runs inside the per-candidate parallel loop. Largest
         // value, first index on ties (so the result is deterministic).
-        let mut best = (0, f64::NEG_INFINITY);
+        let mut best = (0, T::neg_infinity());
         for &x in &allowed[0] {
             for &y in &allowed[1] {
                 let row = (x * ny + y) * nz;
@@ -341,13 +349,18 @@ pub fn translation_peaks(
         if !best.1.is_finite() {
             break;
         }
-        peaks.push(refined_peak(delta, &spec, best.0, best.1));
+        peaks.push(refined_peak(delta, &spec, best.0, best.1.widen()));
     }
     Ok(peaks)
 }
 
 /// Sets the cells within `radius` (cyclic, per axis) of `centre` to -inf.
-fn clear_around(delta: &mut [f64], spec: &VoxelGridSpec, centre: [usize; 3], radius: usize) {
+fn clear_around<T: FftFloat>(
+    delta: &mut [T],
+    spec: &VoxelGridSpec,
+    centre: [usize; 3],
+    radius: usize,
+) {
     let span = |axis: usize| {
         let n = spec.shape[axis];
         let r = radius.min((n - 1) / 2);
@@ -356,15 +369,15 @@ fn clear_around(delta: &mut [f64], spec: &VoxelGridSpec, centre: [usize; 3], rad
     for x in span(0) {
         for y in span(1) {
             for z in span(2) {
-                delta[spec.linear_index([x, y, z])] = f64::NEG_INFINITY;
+                delta[spec.linear_index([x, y, z])] = T::neg_infinity();
             }
         }
     }
 }
 
 /// The peak at linear cell `best` of `delta`, refined below the voxel.
-fn refined_peak(
-    delta: &[f64],
+fn refined_peak<T: FftFloat>(
+    delta: &[T],
     spec: &VoxelGridSpec,
     best: usize,
     delta_max: f64,
@@ -386,7 +399,7 @@ fn refined_peak(
             let mut cell = index;
             cell[axis] = (s + offset) % n;
             // Cleared cells (earlier peaks) read as no evidence.
-            delta[spec.linear_index(cell)].max(0.0)
+            delta[spec.linear_index(cell)].widen().max(0.0)
         };
         shift_voxels[axis] = whole + subvoxel_offset(delta_max, at(1), at(n - 1), n);
         translation[axis] = shift_voxels[axis] * spec.resolution;

@@ -21,10 +21,13 @@ use crate::voxel::{voxelize, VoxelGridSpec};
 /// against 73.1%, absent objects 85% against 95%).
 pub const CENTROID_OUTSIDE: f64 = 1.0;
 
-/// The scene's grid and spectrum, ready for many rotated models.
+/// The scene's grid and spectrum, ready for many rotated models. The
+/// transforms run in f32: a search needs the peak's place and height, which
+/// single precision keeps (the rounding of a bin's phase is a ten-millionth
+/// of a turn), at half the memory traffic of f64 and twice its SIMD lanes.
 #[derive(Debug)]
 pub struct TranslationSearch {
-    scene: VoxelSpectrum,
+    scene: VoxelSpectrum<f32>,
     spec: VoxelGridSpec,
     /// The shifts that put the model's centroid within reach of the scene.
     bounds: ShiftBounds,
@@ -136,7 +139,7 @@ impl TranslationSearch {
                     .iter()
                     .map(|p| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]])
                     .collect();
-                let model = VoxelSpectrum::new(&voxelize(&placed, &spec)?)?;
+                let model = VoxelSpectrum::<f32>::new(&voxelize(&placed, &spec)?)?;
                 let found = phase_correlate_peaks(
                     &self.scene,
                     &model,

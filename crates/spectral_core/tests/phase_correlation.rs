@@ -39,7 +39,7 @@ fn circular_shift(g: &[f64], [nx, ny, nz]: [usize; 3], t: [i64; 3]) -> Vec<f64> 
 /// Returns `(f, g)` with `f(x) = g(x - t)`.
 fn fourier_shifted_pair(shape: [usize; 3], t: [f64; 3], seed: u64) -> (Vec<f64>, Vec<f64>) {
     let [nx, ny, nz] = shape;
-    let plan = Fft3Plan::new(shape).unwrap();
+    let plan = Fft3Plan::<f64>::new(shape).unwrap();
     let mut g_spec = plan.forward(&random_grid(plan.len(), seed)).unwrap();
     let signed = |k: usize, n: usize| {
         if 2 * k > n {
@@ -190,11 +190,11 @@ fn one_scene_spectrum_serves_many_models() {
     let shape = [24, 20, 18];
     let spec = VoxelGridSpec::new([0.0; 3], 0.1, shape).unwrap();
     let g = random_grid(spec.len(), 5);
-    let scene = VoxelSpectrum::from_values(spec, &g).unwrap();
+    let scene = VoxelSpectrum::<f64>::from_values(spec, &g).unwrap();
     for t in [[1i64, 2, 3], [-4, 0, 7], [11, -9, -8]] {
         // scene = model shifted by t, so the model is the scene shifted by -t.
         let model_values = circular_shift(&g, shape, [-t[0], -t[1], -t[2]]);
-        let model = VoxelSpectrum::from_values(spec, &model_values).unwrap();
+        let model = VoxelSpectrum::<f64>::from_values(spec, &model_values).unwrap();
         let peak = phase_correlate(&scene, &model).unwrap();
         for axis in 0..3 {
             assert!(
@@ -206,14 +206,35 @@ fn one_scene_spectrum_serves_many_models() {
     }
 }
 
+/// The pose search's single precision finds the shifts double precision does.
+#[test]
+fn single_precision_finds_the_same_shifts() {
+    let shape = [24, 20, 18];
+    let spec = VoxelGridSpec::new([0.0; 3], 0.1, shape).unwrap();
+    let g = random_grid(spec.len(), 5);
+    let scene = VoxelSpectrum::<f32>::from_values(spec, &g).unwrap();
+    for t in [[1i64, 2, 3], [-4, 0, 7], [11, -9, -8]] {
+        let model_values = circular_shift(&g, shape, [-t[0], -t[1], -t[2]]);
+        let model = VoxelSpectrum::<f32>::from_values(spec, &model_values).unwrap();
+        let peak = phase_correlate(&scene, &model).unwrap();
+        for axis in 0..3 {
+            assert!(
+                (peak.shift_voxels[axis] - t[axis] as f64).abs() < 1e-4,
+                "{peak:?}"
+            );
+        }
+        assert!((peak.delta_max - 1.0).abs() < 1e-4, "{peak:?}");
+    }
+}
+
 #[test]
 fn mismatches_and_bad_input_are_errors() {
     let a = VoxelGridSpec::new([0.0; 3], 0.1, [8, 8, 8]).unwrap();
     let b = VoxelGridSpec::new([0.0; 3], 0.1, [8, 8, 10]).unwrap();
     let c = VoxelGridSpec::new([0.0; 3], 0.2, [8, 8, 8]).unwrap();
-    let sa = VoxelSpectrum::from_values(a, &random_grid(a.len(), 6)).unwrap();
-    let sb = VoxelSpectrum::from_values(b, &random_grid(b.len(), 6)).unwrap();
-    let sc = VoxelSpectrum::from_values(c, &random_grid(c.len(), 6)).unwrap();
+    let sa = VoxelSpectrum::<f64>::from_values(a, &random_grid(a.len(), 6)).unwrap();
+    let sb = VoxelSpectrum::<f64>::from_values(b, &random_grid(b.len(), 6)).unwrap();
+    let sc = VoxelSpectrum::<f64>::from_values(c, &random_grid(c.len(), 6)).unwrap();
     assert!(matches!(
         phase_correlate(&sa, &sb),
         Err(SpectralError::ShapeMismatch { .. })
@@ -242,7 +263,7 @@ fn mismatches_and_bad_input_are_errors() {
         Err(SpectralError::OutOfRange { .. })
     ));
     assert!(matches!(
-        VoxelSpectrum::from_values(a, &grid[..100]),
+        VoxelSpectrum::<f64>::from_values(a, &grid[..100]),
         Err(SpectralError::ShapeMismatch { .. })
     ));
     // A spec far beyond memory is refused before anything is allocated.
