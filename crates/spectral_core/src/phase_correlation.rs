@@ -10,6 +10,7 @@
 
 use std::sync::Arc;
 
+use num_complex::Complex;
 use rayon::prelude::*;
 
 use crate::error::{Result, SpectralError};
@@ -198,7 +199,7 @@ fn correlation_surface<T: FftFloat>(
     f: &Spectrum3<T>,
     g: &Spectrum3<T>,
 ) -> Result<Vec<T>> {
-    let bytes = (plan.spectrum_len() * 2 * std::mem::size_of::<T>()
+    let bytes = (plan.spectrum_len() * std::mem::size_of::<Complex<T>>()
         + plan.len() * std::mem::size_of::<T>()) as u64;
     ensure_fits("phase correlation", bytes)?;
     let mut cross = plan.take_work();

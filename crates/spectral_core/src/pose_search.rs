@@ -23,8 +23,8 @@ pub const CENTROID_OUTSIDE: f64 = 1.0;
 
 /// The scene's grid and spectrum, ready for many rotated models. The
 /// transforms run in f32: a search needs the peak's place and height, which
-/// single precision keeps (the rounding of a bin's phase is a ten-millionth
-/// of a turn), at half the memory traffic of f64 and twice its SIMD lanes.
+/// single precision keeps (it rounds a bin's phase by about 1e-7 radians),
+/// at half the memory traffic of f64 and twice its SIMD lanes.
 #[derive(Debug)]
 pub struct TranslationSearch {
     scene: VoxelSpectrum<f32>,

@@ -7,9 +7,9 @@
 use num_complex::Complex64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use spectral_core::fft3::Fft3Plan;
+use spectral_core::fft3::{Fft3Plan, FftFloat};
 use spectral_core::phase_correlation::{
-    phase_correlate, phase_correlation, phase_correlation_grids, VoxelSpectrum,
+    phase_correlate, phase_correlation, phase_correlation_grids, TranslationPeak, VoxelSpectrum,
 };
 use spectral_core::voxel::{voxelize, VoxelGridSpec};
 use spectral_core::SpectralError;
@@ -185,17 +185,27 @@ fn voxelized_point_clouds_give_the_metric_translation() {
     assert!((peak.delta_max - 1.0).abs() < 1e-9);
 }
 
-#[test]
-fn one_scene_spectrum_serves_many_models() {
+/// The peaks of one scene spectrum (precision `T`) against models that are
+/// the scene shifted by known whole cells (resolution 0.1), with those shifts.
+fn peaks_of_shifted_models<T: FftFloat>() -> Vec<(TranslationPeak, [i64; 3])> {
     let shape = [24, 20, 18];
     let spec = VoxelGridSpec::new([0.0; 3], 0.1, shape).unwrap();
     let g = random_grid(spec.len(), 5);
-    let scene = VoxelSpectrum::<f64>::from_values(spec, &g).unwrap();
-    for t in [[1i64, 2, 3], [-4, 0, 7], [11, -9, -8]] {
-        // scene = model shifted by t, so the model is the scene shifted by -t.
-        let model_values = circular_shift(&g, shape, [-t[0], -t[1], -t[2]]);
-        let model = VoxelSpectrum::<f64>::from_values(spec, &model_values).unwrap();
-        let peak = phase_correlate(&scene, &model).unwrap();
+    let scene = VoxelSpectrum::<T>::from_values(spec, &g).unwrap();
+    [[1i64, 2, 3], [-4, 0, 7], [11, -9, -8]]
+        .into_iter()
+        .map(|t| {
+            // scene = model shifted by t, so the model is the scene shifted by -t.
+            let model_values = circular_shift(&g, shape, [-t[0], -t[1], -t[2]]);
+            let model = VoxelSpectrum::<T>::from_values(spec, &model_values).unwrap();
+            (phase_correlate(&scene, &model).unwrap(), t)
+        })
+        .collect()
+}
+
+#[test]
+fn one_scene_spectrum_serves_many_models() {
+    for (peak, t) in peaks_of_shifted_models::<f64>() {
         for axis in 0..3 {
             assert!(
                 (peak.shift_voxels[axis] - t[axis] as f64).abs() < 1e-9,
@@ -209,14 +219,7 @@ fn one_scene_spectrum_serves_many_models() {
 /// The pose search's single precision finds the shifts double precision does.
 #[test]
 fn single_precision_finds_the_same_shifts() {
-    let shape = [24, 20, 18];
-    let spec = VoxelGridSpec::new([0.0; 3], 0.1, shape).unwrap();
-    let g = random_grid(spec.len(), 5);
-    let scene = VoxelSpectrum::<f32>::from_values(spec, &g).unwrap();
-    for t in [[1i64, 2, 3], [-4, 0, 7], [11, -9, -8]] {
-        let model_values = circular_shift(&g, shape, [-t[0], -t[1], -t[2]]);
-        let model = VoxelSpectrum::<f32>::from_values(spec, &model_values).unwrap();
-        let peak = phase_correlate(&scene, &model).unwrap();
+    for (peak, t) in peaks_of_shifted_models::<f32>() {
         for axis in 0..3 {
             assert!(
                 (peak.shift_voxels[axis] - t[axis] as f64).abs() < 1e-4,
