@@ -101,6 +101,20 @@ def test_an_absent_object_is_reported_absent(objects, heap_scan) -> None:  # typ
     assert result.warning and "not found" in result.warning
 
 
+def test_a_pose_that_explains_the_scan_but_fits_it_loosely_is_not_found(objects) -> None:  # type: ignore[no-untyped-def]
+    # The mug alone: its right pose fits the sampled surface to a fraction of
+    # a millimetre. Asked for a tighter fit than any scan gives, the estimator
+    # says why it does not report the object.
+    model = reference_cloud(objects["mug"], 20000, seed=0)
+    scene = reference_cloud(objects["mug"], 20000, seed=7)
+    loose = st.PoseEstimator(model).estimate(scene)
+    assert loose.found and loose.best.rmse < st.pose.estimator.DEFAULT_MAX_RMSE
+    strict = st.PoseEstimator(model, max_rmse=1e-6).estimate(scene)
+    assert not strict.found
+    assert strict.best.score >= strict.threshold
+    assert strict.warning and "residual" in strict.warning
+
+
 def test_a_smaller_box_is_not_taken_for_part_of_a_bigger_one(objects) -> None:  # type: ignore[no-untyped-def]
     # A sugar box laid in a corner of a cracker box has every visible point
     # explained; the cracker box's faces going on past its edges give it away.
@@ -122,7 +136,7 @@ def test_the_overhang_of_a_slid_pose_reaches_along_the_slide(objects) -> None:  
     surface = _core.ModelSurface(model.points, model.normals)
     index = _core.SceneIndex(scene.points, scene.normals)
     overhanging, explained, reach = surface.overhang(
-        index, np.stack([T_right, T_slid]), 0.002, (0.005, 0.015), 0.0025, 0.95
+        index, np.stack([T_right, T_slid]), 0.002, (0.005, 0.015), 0.0025, 0.95, 0.008
     )
     assert reach.shape == (2, 3)
     assert overhanging[0] == 0 and np.all(reach[0] == 0.0)
@@ -177,6 +191,52 @@ def test_rod_like_models_refine_more_candidates(objects) -> None:  # type: ignor
     assert st.PoseEstimator(rod, refine=3).refine == 3
 
 
+def test_a_rod_flipped_end_for_end_and_slid_along_its_axis_is_put_back(objects) -> None:  # type: ignore[no-untyped-def]
+    # ICP cannot undo either: every face of a rod runs along its axis. The raw
+    # pose's variants flipped and shifted along the axis include one that the
+    # quick fitness picks, back within a search voxel of the truth.
+    from spectele.acquisition.depth_camera import depth_map_pixel
+    from spectele.cloud_ops import voxel_downsample
+
+    model = reference_cloud(objects["phillips_screwdriver"], 20000, seed=0)
+    estimator = st.PoseEstimator(model)
+    assert estimator._rod is not None
+    axis, centre, _ = estimator._rod
+    T_true = random_pose(np.random.default_rng(3))
+    scene = reference_cloud(objects["phillips_screwdriver"], 20000, seed=1).transformed(T_true)
+    points, normals, _ = voxel_downsample(
+        scene.points, estimator.search_voxel, normals=scene.normals
+    )
+    assert normals is not None
+    slid = np.eye(4)
+    slid[:3, 3] = 0.04 * axis
+    flip = st.pose.estimator._half_turn_across(axis, centre)
+    T_raw = T_true @ flip @ slid
+    # Cameras all around, as the estimator assumes without viewpoints.
+    around = estimator._all_around(scene)
+    pixel = depth_map_pixel(scene.points, around, estimator.voxel_size)
+    maps = _core.DepthMaps(scene.points, around, pixel, estimator._tan_half_fov, 0.0)
+    assert add_s(model, T_raw, T_true) > 0.01
+    (T_back,) = estimator._rod_variants(_core.SceneIndex(points, normals), maps, T_raw[None])
+    assert add_s(model, T_back, T_true) < estimator.search_voxel
+    # Boxes have no such variants.
+    assert st.PoseEstimator(reference_cloud(objects["cracker_box"], 5000))._rod is None
+
+
+def test_a_pose_hiding_most_of_the_model_ranks_below_one_that_shows_it() -> None:
+    from spectele.pose.estimator import MIN_EXPLAINED_SHARE, PoseCandidate
+
+    def candidate(score: float, share: float) -> PoseCandidate:
+        return PoseCandidate(np.eye(4), score, 1.0, 0.001, share)
+
+    hidden = candidate(1.0, 0.3 * MIN_EXPLAINED_SHARE)
+    shown = candidate(0.9, 0.35)
+    assert shown.rank_key > hidden.rank_key
+    # Above the share, the score decides and the share only breaks ties.
+    assert candidate(0.95, MIN_EXPLAINED_SHARE).rank_key > shown.rank_key
+    assert candidate(0.9, 0.4).rank_key > shown.rank_key
+
+
 def test_one_camera_view_of_an_isolated_object(objects) -> None:  # type: ignore[no-untyped-def]
     heap = Heap.generate(objects, names=["cracker_box"], seed=2)
     scan = scan_heap(heap.cell, ScanSettings(views=1), seed=2)
@@ -217,6 +277,8 @@ def test_bad_input(objects, mustard) -> None:  # type: ignore[no-untyped-def]
         st.PoseEstimator(tiny)
     with pytest.raises(OutOfRangeError, match="stereo_baseline"):
         st.PoseEstimator(model, stereo_baseline=-0.1)
+    with pytest.raises(OutOfRangeError, match="max_rmse"):
+        st.PoseEstimator(model, max_rmse=0.0)
     with pytest.raises(OutOfRangeError, match="stereo_baseline"):
         _core.DepthMaps(model.points, np.eye(4)[None], 0.01, (0.5, 0.5), float("nan"))
     with pytest.raises(ShapeError):

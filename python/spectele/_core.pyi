@@ -183,10 +183,12 @@ class ModelSurface:
         band: tuple[float, float],
         plane_tolerance: float,
         normal_cos: float,
+        face_depth: float,
     ) -> tuple[NDArray[np.uint64], NDArray[np.uint64], _F64]:
-        """Per pose: scene points going on past the model's edge, those it
-        explains, and the mean offset (K, 3; scene frame, m; zero where nothing
-        overhangs) of the former past the edge, along the model's faces."""
+        """Per pose: scene points going on past the model's edge (where the
+        model goes on flat ``face_depth`` behind it), those it explains, and the
+        mean offset (K, 3; scene frame, m; zero where nothing overhangs) of the
+        former past the edge, along the model's faces."""
     def __len__(self) -> int: ...
 
 # The haptic loop (crates/spectele_py/src/haptic.rs).

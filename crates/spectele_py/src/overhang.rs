@@ -46,7 +46,9 @@ impl ModelSurface {
     /// within the band's outer distance), those the model explains (within
     /// `explained_distance`, agreeing normal), and the mean offset (scene
     /// frame) of the overhanging points from the model's edge along its faces.
-    #[pyo3(signature = (scene, transforms, explained_distance, band, plane_tolerance, normal_cos))]
+    /// The model must go on flat `face_depth` behind that point, away from the
+    /// scene point (within `plane_tolerance` of its plane, normal agreeing).
+    #[pyo3(signature = (scene, transforms, explained_distance, band, plane_tolerance, normal_cos, face_depth))]
     #[allow(clippy::too_many_arguments)]
     fn overhang<'py>(
         &self,
@@ -57,6 +59,7 @@ impl ModelSurface {
         band: (f64, f64),
         plane_tolerance: f64,
         normal_cos: f64,
+        face_depth: f64,
     ) -> PyResult<OverhangArrays<'py>> {
         let poses = matrix4_list(py, &transforms, "transforms")?;
         let test = OverhangTest {
@@ -64,6 +67,7 @@ impl ModelSurface {
             band,
             plane_tolerance,
             normal_cos,
+            face_depth,
         };
         let counts = run_released(py, || {
             surface_overhang(&scene.inner, &self.inner, &poses, &test)

@@ -23,7 +23,14 @@
 //!
 //! At the right pose the object's surface ends where the model's does, and a
 //! neighbour touching it rarely continues its faces in the same plane with
-//! the same normal. The evidence is the number of overhanging scene points
+//! the same normal.
+//!
+//! Only a face can be continued: the model must be flat behind the point
+//! whose tangent plane is tested, away from the scene point (a model point
+//! lies near its tangent plane `face_depth` back, with an agreeing normal).
+//! On a curved part (a handle, a rim) the tangent plane says little about
+//! where the surface would go on, and a neighbour it rests against lies close
+//! to that plane for a centimetre past the contact. The evidence is the number of overhanging scene points
 //! relative to the scene points the posed model explains: both are scene
 //! points, so the ratio does not depend on the scan's density.
 
@@ -99,6 +106,10 @@ pub struct OverhangTest {
     pub plane_tolerance: f64,
     /// Normals agree when their cosine is above this.
     pub normal_cos: f64,
+    /// How far behind the tested model point, along its tangent plane, the
+    /// model must still lie on that plane (within `plane_tolerance`, normal
+    /// agreeing) for its face to count as continued.
+    pub face_depth: f64,
 }
 
 impl OverhangTest {
@@ -117,6 +128,7 @@ impl OverhangTest {
         length("explained_distance", self.explained_distance)?;
         length("plane_tolerance", self.plane_tolerance)?;
         length("band inner", self.band.0)?;
+        length("face_depth", self.face_depth)?;
         if !(self.band.1.is_finite() && self.band.1 > self.band.0) {
             return Err(SpectralError::OutOfRange {
                 what: "band outer",
@@ -223,9 +235,16 @@ pub fn surface_overhang(
                 let (m, n_model) = (model.points[e.index], model.normals[e.index]);
                 let off_plane = dot(sub(q, m), n_model);
                 // Never nearer than the nearest of all, so past the inner band.
-                if off_plane.abs() <= test.plane_tolerance {
+                if off_plane.abs() > test.plane_tolerance {
+                    continue;
+                }
+                let along = sub(sub(q, m), scale(n_model, off_plane));
+                let behind = sub(m, scale(along, test.face_depth / norm(along).max(1e-12)));
+                let face_goes_back = model.tree.any_within(behind, test.plane_tolerance, |i| {
+                    dot(n_model, model.normals[i]) > test.normal_cos
+                });
+                if face_goes_back {
                     counts.overhanging += 1;
-                    let along = sub(sub(q, m), scale(n_model, off_plane));
                     reach = add(reach, along);
                 }
             }
@@ -296,6 +315,7 @@ mod tests {
         band: (0.005, 0.015),
         plane_tolerance: 0.0025,
         normal_cos: 0.95,
+        face_depth: 0.008,
     };
 
     /// A small box (8 x 6 x 4 cm) as the model.
@@ -377,6 +397,41 @@ mod tests {
     }
 
     #[test]
+    fn slabs_flush_with_a_thin_bar_do_not_overhang_it() {
+        // A bar 4 mm wide lies in a slot between two slabs whose tops are
+        // flush with its top. The slabs go on in the plane of its top face,
+        // but that face is too narrow to be continued: 8 mm behind its edge
+        // there is no bar, and the bar fits anywhere along the slot.
+        let (bar_points, bar_normals) =
+            box_surface([-0.05, -0.002, -0.004], [0.05, 0.002, 0.0], 8000, 5);
+        let (mut points, mut normals) = (bar_points.clone(), bar_normals.clone());
+        for i in -50..=50 {
+            for j in 0..=25 {
+                for side in [-1.0, 1.0] {
+                    points.push([0.001 * i as f64, side * (0.005 + 0.001 * j as f64), 0.0]);
+                    normals.push([0.0, 0.0, 1.0]);
+                }
+            }
+        }
+        let model = ModelSurface::new(&bar_points, &bar_normals).unwrap();
+        let index = SceneIndex::new(&points, &normals).unwrap();
+        let identity = pose([0.0, 0.0, 1.0], 0.0, [0.0; 3]);
+        let count = |face_depth: f64| {
+            let test = OverhangTest { face_depth, ..TEST };
+            surface_overhang(&index, &model, &[identity], &test).unwrap()[0]
+        };
+        // Looking no distance behind the edge, the slabs would count.
+        let tangent_plane_only = count(1e-6);
+        assert!(
+            tangent_plane_only.overhanging > 500,
+            "{tangent_plane_only:?}"
+        );
+        let counts = count(TEST.face_depth);
+        assert!(counts.explained > 1000, "{counts:?}");
+        assert_eq!(counts.overhanging, 0, "{counts:?}");
+    }
+
+    #[test]
     fn the_near_model_grid_never_rules_out_a_point_within_reach() {
         let (points, _) = small_box();
         let reach = 0.015;
@@ -417,6 +472,10 @@ mod tests {
             },
             OverhangTest {
                 normal_cos: 1.5,
+                ..TEST
+            },
+            OverhangTest {
+                face_depth: -0.001,
                 ..TEST
             },
             OverhangTest {

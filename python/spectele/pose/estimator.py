@@ -53,6 +53,12 @@ FloatArray = NDArray[np.float64]
 #: stereo camera leaves their insides half unseen); with the overhang test the
 #: best pose of an absent object stays below 0.7 but for one in forty.
 DEFAULT_PRESENCE_THRESHOLD = 0.7
+#: A right pose fits the scan to its noise; a pose pressed onto another
+#: object's surface that still explains what it shows (a bottle laid on a
+#: bigger bottle) leaves a larger residual. On the simulated heaps of
+#: benches/pose_accuracy.py right poses stayed under 1.3 mm, while a fifth of
+#: the wrong poses that scored above the threshold were over 1.5 mm.
+DEFAULT_MAX_RMSE = 0.0015
 #: A visible model point is explained by a scene point this close (m) with a
 #: normal within NORMAL_COS: tight, because a refined right pose lies within the
 #: sensor noise and sampling of the scene while a wrong one rarely does.
@@ -68,6 +74,13 @@ SEARCH_VOXELS_ACROSS = 5
 DEFAULT_REFINEMENTS = 8
 ROD_LIKE_REFINEMENTS = 24
 ROD_LIKE = 0.25
+#: A rod's raw pose is often flipped end for end or slid along its axis, which
+#: point-to-plane ICP cannot undo (its faces all run along the axis). Each raw
+#: pose of a rod-like model is tried flipped and shifted along the axis in
+#: steps of ROD_AXIS_STEP search voxels up to ROD_AXIS_REACH of its length
+#: each way, and the variant of best quick fitness is refined.
+ROD_AXIS_STEP = 2.0
+ROD_AXIS_REACH = 0.5
 #: Bandwidth of the regions' SO(3) correlations: a region holds one object or
 #: two, whose peaks stand out at a coarser grid (ICP takes the last degrees).
 REGION_BANDWIDTH = 16
@@ -115,6 +128,15 @@ OVERHANG_WEIGHT = 40.0
 #: Weight of the explained share of the whole model in the ranking (not in the
 #: score): enough to break ties, too small to outvote the visible evidence.
 TIE_BREAK_WEIGHT = 0.05
+#: A pose that explains less than this share of the whole model (it hides the
+#: rest inside the heap) ranks by its score scaled down in proportion: a few
+#: dozen explained points are too little evidence to outrank a pose showing
+#: a third of the model at a slightly lower score.
+MIN_EXPLAINED_SHARE = 0.05
+#: Past a model point's edge, the model must go on flat this far (m) back for
+#: its face to count as continued by overhanging scene surface: a thin shaft
+#: or a rim has no face a neighbour flush with it could continue.
+FACE_DEPTH = 0.008
 
 
 @dataclass(frozen=True)
@@ -140,7 +162,8 @@ class PoseCandidate:
         """What candidates are ranked by: the score, and between near-equal
         scores the pose that explains more of the model overall (the visible
         side alone can look the same under different poses)."""
-        return self.score + TIE_BREAK_WEIGHT * self.explained_share
+        evidence = min(1.0, self.explained_share / MIN_EXPLAINED_SHARE)
+        return self.score * evidence + TIE_BREAK_WEIGHT * self.explained_share
 
 
 @dataclass(frozen=True)
@@ -175,7 +198,9 @@ class PoseEstimator:
     vertical) is that of the cameras whose poses :meth:`estimate` is given,
     ``stereo_baseline`` the distance (m) from each such camera to the second
     view of its stereo pair along its x axis (0: single-view cameras); both
-    default to the cell's depth camera.
+    default to the cell's depth camera. The object is found where the best
+    pose's score reaches ``presence_threshold`` and its ICP residual is at
+    most ``max_rmse`` (m).
     """
 
     def __init__(
@@ -193,6 +218,7 @@ class PoseEstimator:
         field_of_view_deg: tuple[float, float] | None = None,
         stereo_baseline: float | None = None,
         presence_threshold: float = DEFAULT_PRESENCE_THRESHOLD,
+        max_rmse: float = DEFAULT_MAX_RMSE,
     ) -> None:
         if not isinstance(model, PointCloud):
             raise ShapeError(f"model must be a spectele.PointCloud, got {type(model).__name__}")
@@ -206,8 +232,9 @@ class PoseEstimator:
                 "give a finer voxel_size or a larger model"
             )
         extents = _extents(model)
+        rod_like = extents[1] < ROD_LIKE * extents[2]
+        self._rod = _rod_axis(model) if rod_like else None
         if refine is None:
-            rod_like = extents[1] < ROD_LIKE * extents[2]
             refine = ROD_LIKE_REFINEMENTS if rod_like else DEFAULT_REFINEMENTS
         if rotation_candidates < 1 or refine < 1 or translation_peaks < 1:
             raise OutOfRangeError(
@@ -225,6 +252,9 @@ class PoseEstimator:
         self.region_rotations = region_rotations
         self._tan_half_fov, self.stereo_baseline = camera_optics(field_of_view_deg, stereo_baseline)
         self.presence_threshold = presence_threshold
+        if not (np.isfinite(max_rmse) and max_rmse > 0):
+            raise OutOfRangeError(f"max_rmse must be a length > 0 (m), got {max_rmse}")
+        self.max_rmse = float(max_rmse)
         self._g_lm = sh_coefficients(egi(model.normals, bandwidth))
         self.region_bandwidth = min(bandwidth, REGION_BANDWIDTH)
         self._region_g_lm = sh_coefficients(egi(model.normals, self.region_bandwidth))
@@ -357,6 +387,9 @@ class PoseEstimator:
         keep = max(self.refine - QUICK_ONLY_REFINEMENTS, 1)
         order = list(dict.fromkeys([*by_both[:keep], *by_fitness, *by_both[keep:]]))
         order = order[: self.refine]
+        raw = placed[order]
+        if self._rod is not None:
+            raw = self._rod_variants(coarse_index, quick_maps, raw)
         seconds["ranking"] = time.perf_counter() - start
 
         start = time.perf_counter()
@@ -368,7 +401,7 @@ class PoseEstimator:
         # millimetre or two off); fine ICP on the best few; all scored strictly.
         # Each step runs over the candidates in parallel.
         T, rmse = self._icp_seen(
-            index, maps, coarse, placed[order], COARSE_ICP_ITERATIONS, 2.0 * self.search_voxel
+            index, maps, coarse, raw, COARSE_ICP_ITERATIONS, 2.0 * self.search_voxel
         )
         lenient, _ = index.scores(
             *coarse, T, maps, LENIENT_FACTOR * EXPLAINED_DISTANCE, NORMAL_COS, tolerance
@@ -432,17 +465,62 @@ class PoseEstimator:
             )
             for i, k in enumerate(kept)
         ]
-        candidates.sort(key=lambda c: -c.rank_key)
+        # Poses that fit the scan loosely (or found nothing to pair with) last.
+        candidates.sort(key=lambda c: (c.rmse <= self.max_rmse, c.rank_key), reverse=True)
         seconds["refinement"] = time.perf_counter() - start
         best = candidates[0]
-        found = best.score >= self.presence_threshold
+        explained = best.score >= self.presence_threshold
+        fits = best.rmse <= self.max_rmse
+        found = explained and fits
         warning = None
-        if not found:
+        if not explained:
             warning = (
                 f"object not found: the best pose explains {100 * best.score:.0f}% of the "
                 f"model's visible surface (at least {100 * self.presence_threshold:.0f}% needed)"
             )
+        elif not fits:
+            warning = (
+                f"object not found: the best pose explains {100 * best.score:.0f}% of the "
+                f"model's visible surface, but fits the scan with a residual of "
+                f"{1e3 * best.rmse:.1f} mm (at most {1e3 * self.max_rmse:.1f} mm for a right pose)"
+            )
         return PoseResult(candidates[:top_k], found, self.presence_threshold, warning, seconds)
+
+    def _rod_variants(
+        self, coarse_index: _core.SceneIndex, maps: _core.DepthMaps, T: FloatArray
+    ) -> FloatArray:
+        """Each raw pose (K, 4, 4) of a rod-like model replaced by the best by
+        quick fitness of itself, flipped end for end, and both shifted along
+        the rod's axis (see ROD_AXIS_STEP)."""
+        assert self._rod is not None
+        axis, centre, length = self._rod
+        step = ROD_AXIS_STEP * self.search_voxel
+        reach = int(ROD_AXIS_REACH * length / step)
+        shifts = step * np.arange(-reach, reach + 1)
+        flipped = T @ _half_turn_across(axis, centre)
+        variants = []
+        for base in (T, flipped):
+            along = base[:, :3, :3] @ axis
+            moved = np.repeat(base[:, None], len(shifts), axis=1)
+            moved[:, :, :3, 3] += shifts[None, :, None] * along[:, None, :]
+            variants.append(moved)
+        every = np.concatenate(variants, axis=1)
+        count, per_pose = every.shape[:2]
+        flat = every.reshape(-1, 4, 4)
+        sv = self.search_voxel
+        quick, _ = coarse_index.scores(
+            self._search_points,
+            self._search_normals,
+            flat,
+            maps,
+            sv,
+            QUICK_NORMAL_COS,
+            2.0 * sv,
+        )
+        fitness = quick * np.exp(-QUICK_OVERHANG_WEIGHT * self._quick_overhang(coarse_index, flat))
+        best = np.argmax(fitness.reshape(count, per_pose), axis=1)
+        chosen: FloatArray = every[np.arange(count), best]
+        return chosen
 
     def _icp_seen(
         self,
@@ -469,6 +547,7 @@ class PoseEstimator:
             OVERHANG_BAND,
             OVERHANG_PLANE_TOLERANCE,
             OVERHANG_NORMAL_COS,
+            FACE_DEPTH,
         )
         return overhanging / np.maximum(explained, 1), reach
 
@@ -478,7 +557,7 @@ class PoseEstimator:
         sv = self.search_voxel
         inner, outer = QUICK_OVERHANG_BAND
         overhanging, explained, _ = self._search_surface.overhang(
-            coarse_index, T, sv, (inner * sv, outer * sv), sv, QUICK_OVERHANG_NORMAL_COS
+            coarse_index, T, sv, (inner * sv, outer * sv), sv, QUICK_OVERHANG_NORMAL_COS, FACE_DEPTH
         )
         fraction: FloatArray = overhanging / np.maximum(explained, 1)
         return fraction
@@ -515,6 +594,26 @@ class PoseEstimator:
         if not np.isfinite(v).all():
             raise NonFiniteError("viewpoints contain NaN or infinite values")
         return v
+
+
+def _rod_axis(model: PointCloud) -> tuple[FloatArray, FloatArray, float]:
+    """The model's longest principal axis, centroid and length along that axis."""
+    centre: FloatArray = model.points.mean(axis=0)
+    centred = model.points - centre
+    axis: FloatArray = np.linalg.svd(centred, full_matrices=False)[2][0]
+    return axis, centre, float(np.ptp(centred @ axis))
+
+
+def _half_turn_across(axis: FloatArray, centre: FloatArray) -> FloatArray:
+    """The 4x4 half turn about a line through ``centre`` square to ``axis``
+    (model frame): the model flipped end for end in place."""
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    across = np.cross(axis, helper)
+    across /= np.linalg.norm(across)
+    turn = np.eye(4)
+    turn[:3, :3] = 2.0 * np.outer(across, across) - np.eye(3)
+    turn[:3, 3] = centre - turn[:3, :3] @ centre
+    return turn
 
 
 def _extents(model: PointCloud) -> FloatArray:
