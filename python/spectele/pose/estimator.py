@@ -50,8 +50,9 @@ FloatArray = NDArray[np.float64]
 #: A pose scoring at least this is taken as the object being present. Chosen on
 #: simulated heaps with benches/pose_accuracy.py (20 heaps of 6 per object set):
 #: right poses score 0.9-1.0 mostly, but 0.68-0.8 for the YCB bowl and mug (the
-#: stereo camera leaves their insides half unseen); with the overhang test the
-#: best pose of an absent object stays below 0.7 but for one in forty.
+#: stereo camera leaves their insides half unseen); with the overhang test and
+#: DEFAULT_MAX_RMSE, the best pose of an absent object stays below it but for
+#: four in forty (a mustard bottle laid on a bleach bottle, among them).
 DEFAULT_PRESENCE_THRESHOLD = 0.7
 #: A right pose fits the scan to its noise; a pose pressed onto another
 #: object's surface that still explains what it shows (a bottle laid on a
@@ -159,9 +160,10 @@ class PoseCandidate:
 
     @property
     def rank_key(self) -> float:
-        """What candidates are ranked by: the score, and between near-equal
-        scores the pose that explains more of the model overall (the visible
-        side alone can look the same under different poses)."""
+        """What candidates are ranked by: the score, scaled down where the pose
+        explains under MIN_EXPLAINED_SHARE of the whole model, and between
+        near-equal scores the pose that explains more of the model overall (the
+        visible side alone can look the same under different poses)."""
         evidence = min(1.0, self.explained_share / MIN_EXPLAINED_SHARE)
         return self.score * evidence + TIE_BREAK_WEIGHT * self.explained_share
 
