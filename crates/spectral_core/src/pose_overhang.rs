@@ -30,9 +30,11 @@
 //! lies near its tangent plane `face_depth` back, with an agreeing normal).
 //! On a curved part (a handle, a rim) the tangent plane says little about
 //! where the surface would go on, and a neighbour it rests against lies close
-//! to that plane for a centimetre past the contact. The evidence is the number of overhanging scene points
-//! relative to the scene points the posed model explains: both are scene
-//! points, so the ratio does not depend on the scan's density.
+//! to that plane for a centimetre past the contact.
+//!
+//! The evidence is the number of overhanging scene points relative to the
+//! scene points the posed model explains: both are scene points, so the ratio
+//! does not depend on the scan's density.
 
 use rayon::prelude::*;
 

@@ -233,9 +233,11 @@ class PoseEstimator:
                 f"the model spans {extent:.4f} m, less than two voxels of {voxel_size} m: "
                 "give a finer voxel_size or a larger model"
             )
-        extents = _extents(model)
+        centre, axes, along_axes = _principal_axes(model)
+        extents = np.sort(along_axes)
         rod_like = extents[1] < ROD_LIKE * extents[2]
-        self._rod = _rod_axis(model) if rod_like else None
+        # The rod's axis (the first principal one), centroid and length along it.
+        self._rod = (axes[0], centre, float(along_axes[0])) if rod_like else None
         if refine is None:
             refine = ROD_LIKE_REFINEMENTS if rod_like else DEFAULT_REFINEMENTS
         if rotation_candidates < 1 or refine < 1 or translation_peaks < 1:
@@ -370,18 +372,7 @@ class PoseEstimator:
             pixel = depth_map_pixel(scene.points, around, self.voxel_size)
             quick_maps = _core.DepthMaps(scene.points, around, pixel, self._tan_half_fov, 0.0)
         coarse_index = _core.SceneIndex(coarse_scene, coarse_normals)
-        quick, _ = coarse_index.scores(
-            self._search_points,
-            self._search_normals,
-            placed,
-            quick_maps,
-            self.search_voxel,
-            QUICK_NORMAL_COS,
-            2.0 * self.search_voxel,
-        )
-        overhang_factor = np.exp(
-            -QUICK_OVERHANG_WEIGHT * self._quick_overhang(coarse_index, placed)
-        )
+        quick, overhang_factor = self._quick_fitness(coarse_index, quick_maps, placed)
         by_both = np.argsort(-(quick * quick * deltas * overhang_factor), kind="stable")
         # The best few by fitness alone join in: delta_max favours clutter that
         # happens to correlate, fitness alone favours the object's own shape.
@@ -508,19 +499,8 @@ class PoseEstimator:
             variants.append(moved)
         every = np.concatenate(variants, axis=1)
         count, per_pose = every.shape[:2]
-        flat = every.reshape(-1, 4, 4)
-        sv = self.search_voxel
-        quick, _ = coarse_index.scores(
-            self._search_points,
-            self._search_normals,
-            flat,
-            maps,
-            sv,
-            QUICK_NORMAL_COS,
-            2.0 * sv,
-        )
-        fitness = quick * np.exp(-QUICK_OVERHANG_WEIGHT * self._quick_overhang(coarse_index, flat))
-        best = np.argmax(fitness.reshape(count, per_pose), axis=1)
+        quick, overhang_factor = self._quick_fitness(coarse_index, maps, every.reshape(-1, 4, 4))
+        best = np.argmax((quick * overhang_factor).reshape(count, per_pose), axis=1)
         chosen: FloatArray = every[np.arange(count), best]
         return chosen
 
@@ -552,6 +532,18 @@ class PoseEstimator:
             FACE_DEPTH,
         )
         return overhanging / np.maximum(explained, 1), reach
+
+    def _quick_fitness(
+        self, coarse_index: _core.SceneIndex, maps: _core.DepthMaps, T: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """The quick score of raw poses (K, 4, 4), model and scene at the search
+        resolution, and the factor (K,) by which their overhang lowers it."""
+        sv = self.search_voxel
+        quick, _ = coarse_index.scores(
+            self._search_points, self._search_normals, T, maps, sv, QUICK_NORMAL_COS, 2.0 * sv
+        )
+        factor: FloatArray = np.exp(-QUICK_OVERHANG_WEIGHT * self._quick_overhang(coarse_index, T))
+        return quick, factor
 
     def _quick_overhang(self, coarse_index: _core.SceneIndex, T: FloatArray) -> FloatArray:
         """Overhanging per explained scene point of raw poses (a search voxel
@@ -598,14 +590,6 @@ class PoseEstimator:
         return v
 
 
-def _rod_axis(model: PointCloud) -> tuple[FloatArray, FloatArray, float]:
-    """The model's longest principal axis, centroid and length along that axis."""
-    centre: FloatArray = model.points.mean(axis=0)
-    centred = model.points - centre
-    axis: FloatArray = np.linalg.svd(centred, full_matrices=False)[2][0]
-    return axis, centre, float(np.ptp(centred @ axis))
-
-
 def _half_turn_across(axis: FloatArray, centre: FloatArray) -> FloatArray:
     """The 4x4 half turn about a line through ``centre`` square to ``axis``
     (model frame): the model flipped end for end in place."""
@@ -618,12 +602,14 @@ def _half_turn_across(axis: FloatArray, centre: FloatArray) -> FloatArray:
     return turn
 
 
-def _extents(model: PointCloud) -> FloatArray:
-    """The model's extents (m) along its principal axes, smallest first."""
-    centred = model.points - model.points.mean(axis=0)
-    axes = np.linalg.svd(centred, full_matrices=False)[2]
-    extents: FloatArray = np.sort(np.ptp(centred @ axes.T, axis=0))
-    return extents
+def _principal_axes(model: PointCloud) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The model's centroid, its principal axes (rows, largest variance first)
+    and its extents (m) along them."""
+    centre: FloatArray = model.points.mean(axis=0)
+    centred = model.points - centre
+    axes: FloatArray = np.linalg.svd(centred, full_matrices=False)[2]
+    extents: FloatArray = np.ptp(centred @ axes.T, axis=0)
+    return centre, axes, extents
 
 
 def _slide(reach: FloatArray) -> FloatArray:
