@@ -109,6 +109,38 @@ def test_a_grasp_through_the_unseen_space_is_rejected_only_with_the_option(
         assert not any(report.values()), report
 
 
+def test_the_space_beneath_a_target_held_up_off_the_table_stays_unobserved() -> None:
+    # A box seen from straight above, its bottom 5 cm over the table: what
+    # holds it up is beneath it, where no camera looked.
+    half, centre = np.array([0.03, 0.03, 0.02]), np.array([0.0, 0.0, 0.07])
+    target = box_surface(half, centre, 0.003)
+    top = target.points[:, 2] > centre[2] + half[2] - 1e-9
+    scan = st.PointCloud(target.points[top], target.normals[top])
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = [1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]
+    T[:3, 3] = [0.0, 0.0, 0.5]
+    views = T[None]
+
+    def beneath(hidden: np.ndarray) -> int:
+        under = (np.abs(hidden[:, :2]) < 0.02).all(axis=1) & (hidden[:, 2] < 0.04)
+        return int(under.sum())
+
+    kept = unobserved_space(scan, views, target, table_height=0.0, stereo_baseline=0.0)
+    trusted = unobserved_space(
+        scan, views, target, table_height=0.0, stereo_baseline=0.0, support_gap=None
+    )
+    assert beneath(kept) > 50
+    # Without the rule the target's own shadow within reach is free, there too.
+    assert beneath(trusted) == 0
+    # A gap larger than the target's height over the table: it rests on the table.
+    resting = unobserved_space(
+        scan, views, target, table_height=0.0, stereo_baseline=0.0, support_gap=0.06
+    )
+    assert beneath(resting) == 0
+    with pytest.raises(OutOfRangeError, match="support_gap"):
+        unobserved_space(scan, views, target, table_height=0.0, support_gap=-0.001)
+
+
 def test_bad_input_names_what_was_wrong(
     scene: tuple[st.PointCloud, st.PointCloud, np.ndarray, np.ndarray],
 ) -> None:

@@ -282,10 +282,13 @@ def unobserved_points(
     others: DepthMaps | None = None,
     other_points: _F64 | None = None,
     neighbour_clearance: float | None = None,
+    table_height: float | None = None,
+    support_gap: float | None = None,
 ) -> _F64:
     """Grid points (M, 3) of the box hidden in the views of ``maps``, less the target's
     and, within ``shadow_reach`` of it, those not hidden in ``others``, and beyond it
-    those not hidden in ``others`` farther than ``neighbour_clearance`` from ``other_points``."""
+    those not hidden in ``others`` farther than ``neighbour_clearance`` from ``other_points``;
+    none beneath a target more than ``support_gap`` above ``table_height``."""
 
 def check_grasp(
     scene_points: _F64,

@@ -2,7 +2,9 @@
 
 use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
-use spectral_core::unobserved::{unobserved_points as core_unobserved, Sampling, Target};
+use spectral_core::unobserved::{
+    unobserved_points as core_unobserved, Sampling, TableSupport, Target,
+};
 use spectral_core::SpectralError;
 
 use crate::convert::triples;
@@ -16,10 +18,13 @@ use crate::visibility::DepthMaps;
 /// without the target; None: nothing else was seen), and beyond that reach
 /// those not hidden in `others` farther than `neighbour_clearance` from every
 /// point of `other_points` (the scene points `others` was made of; None: off).
+/// With `table_height` and `support_gap`: when the target's lowest point is
+/// more than the gap above the table, neither rule frees the space beneath it.
 #[pyfunction]
 #[pyo3(signature = (
     maps, lo, hi, spacing, tolerance, target_points=None, target_normals=None, target_margin=0.0,
-    shadow_reach=0.0, others=None, other_points=None, neighbour_clearance=None
+    shadow_reach=0.0, others=None, other_points=None, neighbour_clearance=None,
+    table_height=None, support_gap=None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn unobserved_points<'py>(
@@ -36,6 +41,8 @@ pub fn unobserved_points<'py>(
     others: Option<PyRef<'py, DepthMaps>>,
     other_points: Option<PyReadonlyArray2<'py, f64>>,
     neighbour_clearance: Option<f64>,
+    table_height: Option<f64>,
+    support_gap: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let target = match (&target_points, &target_normals) {
         (Some(p), Some(n)) => Some((
@@ -74,6 +81,9 @@ pub fn unobserved_points<'py>(
             others,
             other_points: &other_points,
             neighbour_clearance,
+            support: table_height
+                .zip(support_gap)
+                .map(|(height, gap)| TableSupport { height, gap }),
         });
         core_unobserved(&maps.inner, &sampling, target.as_ref())
     })?;

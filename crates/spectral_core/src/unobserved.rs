@@ -20,6 +20,10 @@
 //! is seen in part, and its unseen part adjoins what was seen of it (the
 //! space in front of the mouth of a pitcher lying on its side, shadowed by
 //! the pitcher alone, is not an obstacle to a grasp on its rim).
+//! Neither rule frees the hidden space beneath a target that does not rest
+//! on the table: what holds it up is there (in the grasp-success bench a
+//! tuna can under a tilted sugar box and a mug under a bottle lying on it,
+//! both unseen, were hit by a finger).
 
 use rayon::prelude::*;
 
@@ -46,7 +50,21 @@ pub struct Target<'a> {
     /// Beyond `shadow_reach`, the target's own shadow is free where no
     /// neighbour point is within this distance (m); None: it is an obstacle.
     pub neighbour_clearance: Option<f64>,
+    /// The table it may rest on; None: unknown, the shadow rules hold everywhere.
+    pub support: Option<TableSupport>,
 }
+
+/// The table under the target (world z up): a target whose lowest point is
+/// more than `gap` above `height` rests on neighbours.
+#[derive(Debug, Clone, Copy)]
+pub struct TableSupport {
+    pub height: f64,
+    pub gap: f64,
+}
+
+/// Side (m) of the columns over which a point counts as beneath the target:
+/// a few of the posed model's sample spacings, so its samples leave no holes.
+const BENEATH_CELL: f64 = 0.004;
 
 /// Where and how finely to sample.
 #[derive(Debug, Clone, Copy)]
@@ -152,6 +170,35 @@ struct TargetTest<'a> {
     /// The target's bounding box grown by the margin: nothing outside is inside.
     lo: [f64; 3],
     hi: [f64; 3],
+    /// When the target rests on neighbours: its top over each column.
+    held_up: Option<Columns>,
+}
+
+/// The highest target point over each [`BENEATH_CELL`] column of the plane.
+struct Columns {
+    top: std::collections::HashMap<[i64; 2], f64>,
+}
+
+impl Columns {
+    fn new(points: &[[f64; 3]]) -> Self {
+        let mut top = std::collections::HashMap::new();
+        for p in points {
+            let z = top.entry(Self::column(p)).or_insert(f64::NEG_INFINITY);
+            *z = p[2].max(*z);
+        }
+        Self { top }
+    }
+
+    fn column(p: &[f64; 3]) -> [i64; 2] {
+        [0, 1].map(|a| (p[a] / BENEATH_CELL).floor() as i64)
+    }
+
+    /// Whether some target point is above `p`, over its column or the eight around it.
+    fn beneath(&self, p: [f64; 3]) -> bool {
+        let [i, j] = Self::column(&p);
+        (-1..=1)
+            .any(|di| (-1..=1).any(|dj| self.top.get(&[i + di, j + dj]).is_some_and(|&z| z > p[2])))
+    }
 }
 
 impl<'a> TargetTest<'a> {
@@ -159,10 +206,12 @@ impl<'a> TargetTest<'a> {
         let surface = SampledSurface::new(target.points, target.normals, None)?;
         let reach = target.shadow_reach;
         let clearance = target.neighbour_clearance.unwrap_or(0.0);
+        let gap = target.support.map_or(0.0, |s| s.gap);
         for (what, value) in [
             ("target margin", target.margin),
             ("target shadow reach", reach),
             ("neighbour clearance", clearance),
+            ("support gap", gap),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(SpectralError::OutOfRange {
@@ -180,6 +229,24 @@ impl<'a> TargetTest<'a> {
                 hi[a] = hi[a].max(p[a] + grow);
             }
         }
+        if let Some(s) = target.support {
+            if !s.height.is_finite() {
+                return Err(SpectralError::OutOfRange {
+                    what: "table height",
+                    accepted: "a finite height (m)".into(),
+                    got: s.height.to_string(),
+                });
+            }
+        }
+        let lowest = target
+            .points
+            .iter()
+            .map(|p| p[2])
+            .fold(f64::INFINITY, f64::min);
+        let held_up = target
+            .support
+            .is_some_and(|s| lowest > s.height + s.gap)
+            .then(|| Columns::new(target.points));
         let neighbours = match target.neighbour_clearance {
             Some(_) if !target.other_points.is_empty() => Some(KdTree::build(target.other_points)?),
             _ => None,
@@ -190,6 +257,7 @@ impl<'a> TargetTest<'a> {
             neighbours,
             lo,
             hi,
+            held_up,
         })
     }
 
@@ -197,9 +265,11 @@ impl<'a> TargetTest<'a> {
     /// nearest part: the nearest surface of an outside point faces it), or in
     /// its own shadow within reach and seen past it. Distances are to the
     /// sampled surface, not to its samples ([`SampledSurface`]). Or, beyond
-    /// that reach, in its own shadow away from every neighbour.
+    /// that reach, in its own shadow away from every neighbour. Never, by
+    /// the shadow rules, beneath a target that neighbours hold up.
     fn excluded(&self, p: [f64; 3], tolerance: f64) -> bool {
         let seen_past = || self.target.others.is_none_or(|m| !m.hidden(p, tolerance));
+        let beneath = || self.held_up.as_ref().is_some_and(|c| c.beneath(p));
         if (0..3).all(|a| p[a] >= self.lo[a] && p[a] <= self.hi[a]) {
             let (distance, nearest) = self.surface.distance(p);
             let inside = dot(
@@ -208,6 +278,9 @@ impl<'a> TargetTest<'a> {
             ) < 0.0;
             if distance <= self.target.margin || inside {
                 return true;
+            }
+            if beneath() {
+                return false;
             }
             if distance <= self.target.shadow_reach {
                 return seen_past();
@@ -220,7 +293,7 @@ impl<'a> TargetTest<'a> {
             .neighbours
             .as_ref()
             .is_none_or(|t| t.nearest_within(p, clearance).is_none());
-        alone && seen_past()
+        alone && seen_past() && !beneath()
     }
 }
 
@@ -311,6 +384,7 @@ mod tests {
             others: None,
             other_points: &[],
             neighbour_clearance: None,
+            support: None,
         };
         let others = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
         assert!(others.len() < all.len());
@@ -376,6 +450,7 @@ mod tests {
             others: Some(&without),
             other_points: &neighbour,
             neighbour_clearance: None,
+            support: None,
         };
         let occluded = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
         let gap = |p: &[f64; 3]| -0.03 - p[0];
@@ -410,6 +485,7 @@ mod tests {
             others: Some(&without),
             other_points: &neighbour,
             neighbour_clearance,
+            support: None,
         };
         let strict = unobserved_points(&maps, &sampling, Some(&with(None))).unwrap();
         let cleared = unobserved_points(&maps, &sampling, Some(&with(Some(clearance)))).unwrap();
@@ -435,6 +511,53 @@ mod tests {
         }
         // The neighbour's own shadow stays.
         assert!(cleared.iter().any(|p| p[0] < -0.17 && p[2] < 0.03));
+    }
+
+    #[test]
+    fn the_space_beneath_a_target_held_up_by_neighbours_stays_hidden() {
+        // A box seen from above whose bottom is 5 cm over the table: what holds
+        // it up is out of sight beneath it.
+        let (centre, half) = ([0.0, 0.0, 0.07], [0.03, 0.03, 0.02]);
+        let (scene, _) = box_surface(centre, half, 0.002);
+        let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
+        // The target's model is closed: its bottom face too.
+        let (mut points, mut normals) = box_surface(centre, half, 0.002);
+        let (top, _) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.0], 0.002);
+        for p in top.iter().filter(|p| p[2] > 0.049) {
+            points.push(*p);
+            normals.push([0.0, 0.0, -1.0]);
+        }
+        let sampling = Sampling {
+            lo: [-0.06, -0.06, 0.005],
+            hi: [0.06, 0.06, 0.1],
+            spacing: 0.005,
+            tolerance: 0.003,
+        };
+        let on = |height: f64| Target {
+            points: &points,
+            normals: &normals,
+            margin: 0.004,
+            shadow_reach: 0.03,
+            others: None,
+            other_points: &[],
+            neighbour_clearance: Some(0.05),
+            support: Some(TableSupport { height, gap: 0.005 }),
+        };
+        let under = |p: &[f64; 3]| p[0].abs() < 0.02 && p[1].abs() < 0.02 && p[2] < 0.04;
+        // On a table at its bottom, its shadow beneath is free (no support needed)...
+        let resting = unobserved_points(&maps, &sampling, Some(&on(0.05))).unwrap();
+        assert!(!resting.iter().any(under));
+        // ...over the table 5 cm down, it is hidden space: the neighbours' room.
+        let raised = unobserved_points(&maps, &sampling, Some(&on(0.0))).unwrap();
+        assert!(raised.iter().filter(|p| under(p)).count() > 50);
+        // Beside the target, above its bottom, the shadow rules still free it.
+        let beside = |p: &[f64; 3]| p[0] < -0.04 && p[2] > 0.06 && p[1].abs() < 0.02;
+        assert!(!raised.iter().any(beside));
+        assert!(raised.len() > resting.len());
+        // Nothing of the target itself is ever an obstacle.
+        assert!(!raised
+            .iter()
+            .any(|p| (0..3).all(|a| (p[a] - centre[a]).abs() < half[a])));
     }
 
     #[test]
@@ -477,6 +600,7 @@ mod tests {
             others: None,
             other_points: &[],
             neighbour_clearance: None,
+            support: None,
         };
         assert!(unobserved_points(&maps, &good, Some(&short)).is_err());
         let negative = Target {
@@ -487,7 +611,18 @@ mod tests {
             others: None,
             other_points: &[],
             neighbour_clearance: None,
+            support: None,
         };
         assert!(unobserved_points(&maps, &good, Some(&negative)).is_err());
+        let sinking = Target {
+            margin: 0.0,
+            support: Some(TableSupport {
+                height: 0.0,
+                gap: -0.001,
+            }),
+            ..negative
+        };
+        let e = unobserved_points(&maps, &good, Some(&sinking)).unwrap_err();
+        assert!(e.to_string().contains("support gap"), "{e}");
     }
 }

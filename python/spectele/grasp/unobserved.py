@@ -52,6 +52,7 @@ def unobserved_space(
     target_margin: float = 0.003,
     target_shadow: float = 0.03,
     neighbour_clearance: float | None = 0.05,
+    support_gap: float | None = 0.005,
     point_spacing: float = 0.002,
     field_of_view_deg: tuple[float, float] | None = None,
     stereo_baseline: float | None = None,
@@ -85,7 +86,12 @@ def unobserved_space(
     the target is seen in part, and its hidden part adjoins the part seen (in
     the grasp-success bench the space in front of the mouth of a pitcher on
     its side, in the pitcher's shadow alone, blocked every grasp on its rim;
-    None: the shadow beyond ``target_shadow`` is an obstacle). Without
+    None: the shadow beyond ``target_shadow`` is an obstacle). Neither rule
+    frees the space beneath a target whose lowest point is more than
+    ``support_gap`` above ``table_height``: such a target rests on
+    neighbours, and what holds it up is there, unseen (in the grasp-success
+    bench a finger hit a tuna can under a tilted sugar box, and a mug under
+    a bottle lying on it; None, or no ``table_height``: off). Without
     ``target`` the region is around the whole scene.
 
     Args:
@@ -128,6 +134,7 @@ def unobserved_space(
         ("target_margin", target_margin, 0.0),
         ("target_shadow", target_shadow, 0.0),
         ("neighbour_clearance", 0.0 if neighbour_clearance is None else neighbour_clearance, 0.0),
+        ("support_gap", 0.0 if support_gap is None else support_gap, 0.0),
         ("point_spacing", point_spacing, 0.0),
         ("approach_distance", approach_distance, 0.0),
     ):
@@ -172,6 +179,8 @@ def unobserved_space(
         others,
         None if rest is None else scene.points[rest],
         None if neighbour_clearance is None else float(neighbour_clearance),
+        None if table_height is None else float(table_height),
+        None if support_gap is None else float(support_gap),
     )
     return points
 
