@@ -400,3 +400,42 @@ fn one_slide_per_seed_gives_the_deepest_poses() {
         assert!(g.tcp.iter().all(|c| c.is_finite()));
     }
 }
+
+#[test]
+fn a_slab_is_pinched_across_its_faces_at_the_pole_of_the_normal_grid() {
+    // A slab 10 x 10 x 3 cm, level, wider than the jaws open every way but its
+    // thickness: its top and bottom normals lie at the grid's poles, exactly
+    // (a model's) or tilted by up to 3 degrees (a scan's), scattered over the
+    // columns of the polar rows.
+    let (points, exact) = box_surface([0.05, 0.05, 0.015], [0.0; 3], 8000, 3);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let tilt = 3f64.to_radians();
+    let tilted: Vec<[f64; 3]> = exact
+        .iter()
+        .map(|n| {
+            let t = [0, 1, 2].map(|i| n[i] + tilt * rng.gen_range(-0.7..0.7));
+            let l = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+            t.map(|v| v / l)
+        })
+        .collect();
+    let faces = points.iter().filter(|p| p[2].abs() > 0.0149).count();
+    for normals in [&exact, &tilted] {
+        let plan = plan_grasps(
+            &points,
+            normals,
+            None,
+            &ParallelJawGripper::pg70(),
+            &GraspOptions::default(),
+        )
+        .unwrap();
+        // The top points find their partners below, whatever columns they fell in.
+        assert!(plan.stats.contact_pairs > faces / 2, "{:?}", plan.stats);
+        assert!(plan.grasps.len() > 100, "{:?}", plan.stats);
+        for g in &plan.grasps {
+            assert!(
+                g.axes[1][2].abs() > 0.99 && (g.width - 0.03).abs() < 0.002,
+                "{g:?}"
+            );
+        }
+    }
+}

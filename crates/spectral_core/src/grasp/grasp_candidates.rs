@@ -15,7 +15,7 @@
 
 use super::gripper::ParallelJawGripper;
 use super::vec3::{cross, normalize, Vec3};
-use crate::egi::{begi, normal_cells, Begi};
+use crate::egi::{begi, egi, normal_cells, Begi};
 use crate::error::{Result, SpectralError};
 use crate::s2_grid::{phi, theta};
 use crate::sht::forward;
@@ -40,6 +40,13 @@ pub struct CellPair {
 /// (eq. rotation_candidates) where both fingers find points, ordered by cell
 /// index. Of a cell and its antipode (the same grasps with the fingers
 /// swapped) only the one facing a fixed generic direction is kept.
+///
+/// The correlation is taken twice: with the BEGI (the paper's) and with the
+/// EGI's density. The BEGI's occupancy favours curved walls, whose normals
+/// fill bands of cells, over flat faces, whose normals all fall in one: a
+/// can's end faces never reached the threshold beside its side wall, so a can
+/// wider than the opening had no grasp at all. The density favours flat faces;
+/// a cell named by either is kept.
 pub fn closing_cell_pairs(
     object_normals: &[Vec3],
     gripper: &ParallelJawGripper,
@@ -70,9 +77,12 @@ pub fn closing_cell_pairs(
     // (a curved wall) that crosses a pole fills little area there and its
     // axes fall under the threshold: no closing axis near the vertical was
     // ever named. Correlating once more with the pole turned level covers them.
-    for turn in [IDENTITY, POLE_LEVEL] {
+    let namings = [IDENTITY, POLE_LEVEL]
+        .into_iter()
+        .flat_map(|turn| [(turn, Weighting::Occupancy), (turn, Weighting::Density)]);
+    for (turn, weighting) in namings {
         let turned: Vec<Vec3> = object_normals.iter().map(|v| apply(&turn, *v)).collect();
-        let (axes, values) = named_axes(&turned, &hand, bandwidth, threshold)?;
+        let (axes, values) = named_axes(&turned, weighting, &hand, bandwidth, threshold)?;
         if axes.is_empty() {
             continue;
         }
@@ -92,10 +102,12 @@ pub fn closing_cell_pairs(
         }
     }
     let n_cells = n * n;
-    let occupied = |map: &Begi, c: usize| map.cell_start[c + 1] > map.cell_start[c];
+    let occupied = |map: &Begi, c: usize| !finger_candidates(map, c).is_empty();
     let generic = normalize([0.31, 0.53, 0.79]);
+    // A polar row is one pair (its first cell stands for it): see finger_candidates.
+    let polar_but_first = |c: usize| (c < n || c >= n_cells - n) && !c.is_multiple_of(n);
     let pairs = (0..n_cells)
-        .filter(|&c| best[c] > f64::NEG_INFINITY)
+        .filter(|&c| best[c] > f64::NEG_INFINITY && !polar_but_first(c))
         .filter(|&c| super::vec3::dot(cell_direction(c, bandwidth), generic) >= 0.0)
         .filter(|&c| occupied(&object, c) && occupied(&opposite, c))
         .map(|c| CellPair {
@@ -104,6 +116,32 @@ pub fn closing_cell_pairs(
         })
         .collect();
     Ok((object, opposite, pairs))
+}
+
+/// The points of `map` that are finger candidates for the pair of cell
+/// `cell`: those of the cell, or at a pole those of its whole row. The cells
+/// of a polar row all touch the pole, and their normals differ by less than a
+/// cell's height whatever their column, while a flat face across the pole
+/// scatters its normals over the columns at random, and its partners on the
+/// opposite face over other columns: per cell, few points would meet theirs.
+pub fn finger_candidates(map: &Begi, cell: usize) -> &[usize] {
+    let n = 2 * map.bandwidth;
+    let row = cell / n;
+    let cells = if row == 0 || row == n - 1 {
+        row * n..(row + 1) * n
+    } else {
+        cell..cell + 1
+    };
+    &map.point_indices[map.cell_start[cells.start]..map.cell_start[cells.end]]
+}
+
+/// What the object's normals put in each cell of the grid correlated.
+#[derive(Debug, Clone, Copy)]
+enum Weighting {
+    /// The BEGI: 1 where a cell holds a normal.
+    Occupancy,
+    /// The EGI: the cell's share of the normals per solid angle.
+    Density,
 }
 
 /// No turn.
@@ -121,16 +159,21 @@ fn apply_transposed(m: &[Vec3; 3], v: Vec3) -> Vec3 {
 }
 
 /// The closing axes (in the frame of `normals`) of the rotations whose
-/// correlation of the normals' BEGI with the hand's (`hand`, its spherical
-/// harmonic coefficients) exceeds `threshold` times the largest, with their
-/// correlation relative to the largest.
+/// correlation of the normals' BEGI or EGI (`weighting`) with the hand's
+/// BEGI (`hand`, its spherical harmonic coefficients) exceeds `threshold`
+/// times the largest, with their correlation relative to the largest.
 fn named_axes(
     normals: &[Vec3],
+    weighting: Weighting,
     hand: &[Complex64],
     bandwidth: usize,
     threshold: f64,
 ) -> Result<(Vec<Vec3>, Vec<f64>)> {
-    let f = forward(&begi(normals, bandwidth)?.occupancy, bandwidth)?;
+    let grid = match weighting {
+        Weighting::Occupancy => begi(normals, bandwidth)?.occupancy,
+        Weighting::Density => egi(normals, bandwidth)?,
+    };
+    let f = forward(&grid, bandwidth)?;
     let correlation = so3_correlation(&f, hand)?;
     let peak = correlation
         .values
@@ -243,6 +286,31 @@ mod tests {
             assert!(frame_ok(f));
             assert!((f[1][0] - axis[0]).abs() < 1e-15);
         }
+    }
+
+    #[test]
+    fn a_wide_can_names_its_end_faces_beside_its_wall() {
+        // A can 85 mm across and 33 mm tall, axis tilted: its flat ends are the
+        // only pair a 70 mm opening can pinch.
+        let axis = normalize([0.4, -0.3, 0.87]);
+        let (first, second) = closing_basis(axis);
+        let mut normals: Vec<Vec3> = Vec::new();
+        for k in 0..720 {
+            let (s, c) = (std::f64::consts::TAU * k as f64 / 720.0).sin_cos();
+            normals.push([0, 1, 2].map(|i| c * first[i] + s * second[i]));
+        }
+        for sign in [1.0, -1.0] {
+            normals.extend(std::iter::repeat_n(axis.map(|v| sign * v), 1400));
+        }
+        let (_, _, pairs) =
+            closing_cell_pairs(&normals, &ParallelJawGripper::pg70(), 16, 0.5).unwrap();
+        let along = |p: &CellPair| super::super::vec3::dot(cell_direction(p.cell, 16), axis).abs();
+        assert!(pairs.iter().any(|p| along(p) > 0.95), "{pairs:?}");
+        // The wall's own pairs are still named.
+        assert!(
+            pairs.iter().filter(|p| along(p) < 0.1).count() >= 8,
+            "{pairs:?}"
+        );
     }
 
     #[test]

@@ -20,7 +20,8 @@ use rayon::prelude::*;
 
 use super::force_closure::FrictionCone;
 use super::grasp_candidates::{
-    approach_angle, cell_direction, closing_basis, closing_cell_pairs, frame_about,
+    approach_angle, cell_direction, closing_basis, closing_cell_pairs, finger_candidates,
+    frame_about,
 };
 use super::grasp_collision::{CollisionModel, HandFrameGrid, TablePlane};
 use std::hash::BuildHasherDefault;
@@ -285,9 +286,6 @@ pub fn plan_grasps_among(
         .map_init(
             || (HandFrameGrid::new(options.collision_cell), Vec::new(), 0),
             |(grid, projected, witness), p| {
-                fn points(m: &Begi, c: usize) -> &[usize] {
-                    &m.point_indices[m.cell_start[c]..m.cell_start[c + 1]]
-                }
                 let closing = closing_axis(&begi, &opposite, &normals, p.cell, options.bandwidth);
                 let (first, second) = closing_basis(closing);
                 let mut projection = Projection {
@@ -297,7 +295,10 @@ pub fn plan_grasps_among(
                     values: projected,
                     ready: false,
                 };
-                let (finger0, finger1) = (points(&begi, p.cell), points(&opposite, p.cell));
+                let (finger0, finger1) = (
+                    finger_candidates(&begi, p.cell),
+                    finger_candidates(&opposite, p.cell),
+                );
                 let mut out: Vec<OrientationGrasps> = vec![(Vec::new(), 0, 0, [0; 8]); steps];
                 for k in 0..(if half > 0 { half } else { steps }) {
                     let (s, c) = approach_angle(k, steps).sin_cos();
@@ -618,7 +619,7 @@ fn closing_axis(
 ) -> Vec3 {
     let mut sum = [0.0; 3];
     for (map, sign) in [(begi, 1.0), (opposite, -1.0)] {
-        for &i in &map.point_indices[map.cell_start[cell]..map.cell_start[cell + 1]] {
+        for &i in finger_candidates(map, cell) {
             for k in 0..3 {
                 sum[k] += sign * normals[i][k];
             }
