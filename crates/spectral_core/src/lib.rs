@@ -46,6 +46,7 @@ pub mod sht;
 pub mod so3_correlation;
 pub mod so3_peaks;
 pub mod surface_distance;
+pub mod table_rest;
 #[cfg(test)]
 pub(crate) mod test_shapes;
 pub mod unobserved;

@@ -20,10 +20,11 @@
 //! is seen in part, and its unseen part adjoins what was seen of it (the
 //! space in front of the mouth of a pitcher lying on its side, shadowed by
 //! the pitcher alone, is not an obstacle to a grasp on its rim).
-//! Neither rule frees the hidden space beneath a target that does not rest
-//! on the table: what holds it up is there (in the grasp-success bench a
-//! tuna can under a tilted sugar box and a mug under a bottle lying on it,
-//! both unseen, were hit by a finger).
+//! Neither rule frees the hidden space beneath the underside of a target
+//! that does not rest on the table alone: what holds it up is there, unseen
+//! (in the grasp-success bench a finger hit a tuna can under a tilted sugar
+//! box and a mug under a bottle lying on it; a palm hit the bottle that a
+//! screwdriver leaned on).
 
 use rayon::prelude::*;
 
@@ -31,6 +32,7 @@ use crate::error::{Result, SpectralError};
 use crate::kdtree::KdTree;
 use crate::rigid::{dot, sub};
 use crate::surface_distance::SampledSurface;
+use crate::table_rest::rests_on_table;
 use crate::visibility::DepthMaps;
 
 /// The object to be grasped: its surface (with outward normals, any length
@@ -54,8 +56,9 @@ pub struct Target<'a> {
     pub support: Option<TableSupport>,
 }
 
-/// The table under the target (world z up): a target whose lowest point is
-/// more than `gap` above `height` rests on neighbours.
+/// The table under the target (world z up): a target that does not rest on
+/// it alone ([`crate::table_rest::rests_on_table`]: its centroid over its
+/// points within `gap` of `height`) rests on neighbours too.
 #[derive(Debug, Clone, Copy)]
 pub struct TableSupport {
     pub height: f64,
@@ -170,21 +173,29 @@ struct TargetTest<'a> {
     /// The target's bounding box grown by the margin: nothing outside is inside.
     lo: [f64; 3],
     hi: [f64; 3],
-    /// When the target rests on neighbours: its top over each column.
+    /// When the target rests on neighbours: its underside over each column.
     held_up: Option<Columns>,
 }
 
-/// The highest target point over each [`BENEATH_CELL`] column of the plane.
+/// The highest point of the target's underside over each [`BENEATH_CELL`]
+/// column of the plane: its points that face down, which is where what holds
+/// it up touches it. (Beside a wall, under its top edge, is not beneath it.)
 struct Columns {
     top: std::collections::HashMap<[i64; 2], f64>,
 }
 
+/// A target point is on its underside where its unit normal's z is below this.
+const FACING_DOWN: f64 = -0.5;
+
 impl Columns {
-    fn new(points: &[[f64; 3]]) -> Self {
+    fn new(points: &[[f64; 3]], normals: &[[f64; 3]]) -> Self {
         let mut top = std::collections::HashMap::new();
-        for p in points {
-            let z = top.entry(Self::column(p)).or_insert(f64::NEG_INFINITY);
-            *z = p[2].max(*z);
+        for (p, n) in points.iter().zip(normals) {
+            let length = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            if n[2] < FACING_DOWN * length {
+                let z = top.entry(Self::column(p)).or_insert(f64::NEG_INFINITY);
+                *z = p[2].max(*z);
+            }
         }
         Self { top }
     }
@@ -193,7 +204,7 @@ impl Columns {
         [0, 1].map(|a| (p[a] / BENEATH_CELL).floor() as i64)
     }
 
-    /// Whether some target point is above `p`, over its column or the eight around it.
+    /// Whether some point of the underside is above `p`, over its column or the eight around it.
     fn beneath(&self, p: [f64; 3]) -> bool {
         let [i, j] = Self::column(&p);
         (-1..=1)
@@ -238,15 +249,10 @@ impl<'a> TargetTest<'a> {
                 });
             }
         }
-        let lowest = target
-            .points
-            .iter()
-            .map(|p| p[2])
-            .fold(f64::INFINITY, f64::min);
         let held_up = target
             .support
-            .is_some_and(|s| lowest > s.height + s.gap)
-            .then(|| Columns::new(target.points));
+            .is_some_and(|s| !rests_on_table(target.points, s.height, s.gap, BENEATH_CELL))
+            .then(|| Columns::new(target.points, target.normals));
         let neighbours = match target.neighbour_clearance {
             Some(_) if !target.other_points.is_empty() => Some(KdTree::build(target.other_points)?),
             _ => None,
@@ -550,8 +556,9 @@ mod tests {
         // ...over the table 5 cm down, it is hidden space: the neighbours' room.
         let raised = unobserved_points(&maps, &sampling, Some(&on(0.0))).unwrap();
         assert!(raised.iter().filter(|p| under(p)).count() > 50);
-        // Beside the target, above its bottom, the shadow rules still free it.
-        let beside = |p: &[f64; 3]| p[0] < -0.04 && p[2] > 0.06 && p[1].abs() < 0.02;
+        // Beside the target above its bottom, under the edge of its top too,
+        // the shadow rules still free it: only its underside holds it up.
+        let beside = |p: &[f64; 3]| p[0] < -0.031 && p[2] > 0.055 && p[1].abs() < 0.02;
         assert!(!raised.iter().any(beside));
         assert!(raised.len() > resting.len());
         // Nothing of the target itself is ever an obstacle.

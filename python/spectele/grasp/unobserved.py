@@ -87,12 +87,13 @@ def unobserved_space(
     the grasp-success bench the space in front of the mouth of a pitcher on
     its side, in the pitcher's shadow alone, blocked every grasp on its rim;
     None: the shadow beyond ``target_shadow`` is an obstacle). Neither rule
-    frees the space beneath a target whose lowest point is more than
-    ``support_gap`` above ``table_height``: such a target rests on
-    neighbours, and what holds it up is there, unseen (in the grasp-success
-    bench a finger hit a tuna can under a tilted sugar box, and a mug under
-    a bottle lying on it; None, or no ``table_height``: off). Without
-    ``target`` the region is around the whole scene.
+    frees the space beneath the underside (the points facing down) of a
+    target that does not rest on the table alone, one whose centroid is not
+    over its points within ``support_gap`` of ``table_height``: neighbours
+    hold it up there, unseen (in the grasp-success bench a finger hit a tuna
+    can under a tilted sugar box and a mug under a bottle lying on it, a palm
+    the bottle a screwdriver leaned on; None, or no ``table_height``: off).
+    Without ``target`` the region is around the whole scene.
 
     Args:
         scene: the scanned cloud (world frame) the cameras saw.
