@@ -295,24 +295,30 @@ pub fn plan_grasps_among(
                     values: projected,
                     ready: false,
                 };
-                let (finger0, finger1) = (
+                let (finger0, finger1) = seeds::a_width_apart(
+                    object_points,
+                    closing,
+                    width_range,
                     finger_candidates(&begi, p.cell),
                     finger_candidates(&opposite, p.cell),
                 );
                 let mut out: Vec<OrientationGrasps> = vec![(Vec::new(), 0, 0, [0; 8]); steps];
+                if finger0.is_empty() {
+                    return out;
+                }
                 for k in 0..(if half > 0 { half } else { steps }) {
                     let (s, c) = approach_angle(k, steps).sin_cos();
                     let direct = context.approach(
                         frame_about(closing, first, second, c, s),
-                        finger0,
-                        finger1,
+                        &finger0,
+                        &finger1,
                     );
                     let turned = (half > 0)
                         .then(|| {
                             context.approach(
                                 frame_about(closing, first, second, -c, -s),
-                                finger0,
-                                finger1,
+                                &finger0,
+                                &finger1,
                             )
                         })
                         .flatten();

@@ -191,6 +191,51 @@ impl PalmFootprint {
     }
 }
 
+/// The candidates of each finger (indices of `points`, in their order) that
+/// some candidate of the other lies a jaw width from along unit `closing`
+/// (finger 0's beyond finger 1's by a width in `widths`): no other can be in
+/// a contact pair. Widths do not change as the approach turns about the
+/// closing axis, so one test serves every approach; it spares pairing the
+/// two flat ends of a tall bottle, which face each other too far apart.
+pub(super) fn a_width_apart(
+    points: &[Vec3],
+    closing: Vec3,
+    (w_lo, w_hi): (f64, f64),
+    finger0: &[usize],
+    finger1: &[usize],
+) -> (Vec<usize>, Vec<usize>) {
+    let along = |i: &usize| crate::grasp::vec3::dot(points[*i], closing);
+    let sorted = |set: &[usize]| {
+        let mut v: Vec<f64> = set.iter().map(along).collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let (y0, y1) = (sorted(finger0), sorted(finger1));
+    // Whether some value of sorted `ys` lies in [lo, hi], with room for the
+    // rounding of the pairing's own subtraction (keeping too many is harmless).
+    let any_in = |ys: &[f64], lo: f64, hi: f64| {
+        let first = ys.partition_point(|&v| v < lo - 1e-9);
+        first < ys.len() && ys[first] <= hi + 1e-9
+    };
+    let keep0 = finger0
+        .iter()
+        .copied()
+        .filter(|i| {
+            let y = along(i);
+            any_in(&y1, y - w_hi, y - w_lo)
+        })
+        .collect();
+    let keep1 = finger1
+        .iter()
+        .copied()
+        .filter(|i| {
+            let y = along(i);
+            any_in(&y0, y + w_lo, y + w_hi)
+        })
+        .collect();
+    (keep0, keep1)
+}
+
 /// Candidates sorted by hand `x`: their indices and their `x`.
 fn by_x(points: &[HandPoint]) -> (Vec<u32>, Vec<f64>) {
     let mut order: Vec<u32> = (0..points.len() as u32).collect();
@@ -252,5 +297,27 @@ fn scan_partners(
                 *best = Some((d, i));
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::a_width_apart;
+
+    #[test]
+    fn only_candidates_a_jaw_width_from_the_other_finger_are_kept() {
+        // Along the closing axis z: finger 0 at 5 and 20 cm, finger 1 at 0 and 12 cm.
+        let points = [
+            [0.0, 0.0, 0.0],
+            [0.01, 0.0, 0.05],
+            [0.0, 0.02, 0.2],
+            [0.0, 0.0, 0.12],
+        ];
+        let (a, b) = a_width_apart(&points, [0.0, 0.0, 1.0], (0.01, 0.066), &[1, 2], &[0, 3]);
+        // 5 cm is a width beyond 0; 20 cm is 8 beyond 12, too far; 12 has nothing beyond it in range.
+        assert_eq!((a, b), (vec![1], vec![0]));
+        // Finger 1 beyond finger 0 is no width at all.
+        let (a, b) = a_width_apart(&points, [0.0, 0.0, 1.0], (0.01, 0.066), &[0], &[1]);
+        assert!(a.is_empty() && b.is_empty());
     }
 }
