@@ -11,6 +11,7 @@ import trimesh
 from spectele import _core, cli
 from spectele.errors import EmptyInputError, NormalError, OutOfRangeError
 from spectele.grasp import check_grasp
+from spectele.objects import default_objects, reference_cloud
 
 YCB = Path(__file__).resolve().parents[2] / "shared" / "data" / "ycb"
 BOX = (0.04, 0.055, 0.10)
@@ -145,6 +146,24 @@ def test_an_object_wider_than_any_opening_gives_an_empty_set_with_a_reason() -> 
     grasps = st.plan_grasps(box_cloud((0.2, 0.2, 0.2), n=4000))
     assert len(grasps) == 0
     assert grasps.reason is not None and "wider than the gripper" in grasps.reason
+
+
+def test_a_tuna_can_on_edge_is_pinched_across_its_flat_ends() -> None:
+    # The default set's tuna can (85 mm across, 33 mm tall) stood on edge on
+    # the table: its side wall is wider than the jaws open, its two flat ends
+    # are the only pair they can pinch.
+    can = reference_cloud(default_objects()["tuna_fish_can"], 6000, seed=0)
+    T = np.eye(4)
+    T[:3, :3] = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]  # model z to world -y
+    T[:3, 3] = [0.0, 0.0165, 0.0425]
+    posed = can.transformed(T)
+    above = posed.points[:, 2] > 0.003
+    standing = st.PointCloud(posed.points[above], posed.normals[above])
+    grasps = st.plan_grasps(standing, table_height=0.0)
+    assert len(grasps) > 0, grasps.reason
+    closing = grasps.poses[:, :3, 1]
+    assert np.all(np.abs(closing[:, 1]) > 0.95)
+    assert np.all(np.abs(grasps.widths - 0.033) < 0.003)
 
 
 def test_an_object_nearly_as_wide_as_the_opening_gets_the_least_margin() -> None:
