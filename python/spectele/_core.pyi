@@ -288,7 +288,8 @@ def unobserved_points(
     """Grid points (M, 3) of the box hidden in the views of ``maps``, less the target's
     and, within ``shadow_reach`` of it, those not hidden in ``others``, and beyond it
     those not hidden in ``others`` farther than ``neighbour_clearance`` from ``other_points``;
-    none beneath a target more than ``support_gap`` above ``table_height``."""
+    none beneath the underside of a target that does not rest on the table alone
+    (its centroid not over its points within ``support_gap`` of ``table_height``)."""
 
 def check_grasp(
     scene_points: _F64,

@@ -18,8 +18,9 @@ use crate::visibility::DepthMaps;
 /// without the target; None: nothing else was seen), and beyond that reach
 /// those not hidden in `others` farther than `neighbour_clearance` from every
 /// point of `other_points` (the scene points `others` was made of; None: off).
-/// With `table_height` and `support_gap`: when the target's lowest point is
-/// more than the gap above the table, neither rule frees the space beneath it.
+/// With `table_height` and `support_gap`: when the target does not rest on
+/// the table alone (its centroid not over its points within the gap of the
+/// table), neither rule frees the space beneath its underside.
 #[pyfunction]
 #[pyo3(signature = (
     maps, lo, hi, spacing, tolerance, target_points=None, target_normals=None, target_margin=0.0,

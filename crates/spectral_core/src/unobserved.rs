@@ -30,7 +30,7 @@ use rayon::prelude::*;
 
 use crate::error::{Result, SpectralError};
 use crate::kdtree::KdTree;
-use crate::rigid::{dot, sub};
+use crate::rigid::{dot, norm, sub};
 use crate::surface_distance::SampledSurface;
 use crate::table_rest::rests_on_table;
 use crate::visibility::DepthMaps;
@@ -68,6 +68,10 @@ pub struct TableSupport {
 /// Side (m) of the columns over which a point counts as beneath the target:
 /// a few of the posed model's sample spacings, so its samples leave no holes.
 const BENEATH_CELL: f64 = 0.004;
+
+/// How far (m) the target's centroid may be off the patch where it touches
+/// the table and still rest on it alone: the posed model's error.
+const OFF_PATCH: f64 = 0.004;
 
 /// Where and how finely to sample.
 #[derive(Debug, Clone, Copy)]
@@ -191,8 +195,7 @@ impl Columns {
     fn new(points: &[[f64; 3]], normals: &[[f64; 3]]) -> Self {
         let mut top = std::collections::HashMap::new();
         for (p, n) in points.iter().zip(normals) {
-            let length = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-            if n[2] < FACING_DOWN * length {
+            if n[2] < FACING_DOWN * norm(*n) {
                 let z = top.entry(Self::column(p)).or_insert(f64::NEG_INFINITY);
                 *z = p[2].max(*z);
             }
@@ -251,7 +254,7 @@ impl<'a> TargetTest<'a> {
         }
         let held_up = target
             .support
-            .is_some_and(|s| !rests_on_table(target.points, s.height, s.gap, BENEATH_CELL))
+            .is_some_and(|s| !rests_on_table(target.points, s.height, s.gap, OFF_PATCH))
             .then(|| Columns::new(target.points, target.normals));
         let neighbours = match target.neighbour_clearance {
             Some(_) if !target.other_points.is_empty() => Some(KdTree::build(target.other_points)?),

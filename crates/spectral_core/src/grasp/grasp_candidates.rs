@@ -15,7 +15,7 @@
 
 use super::gripper::ParallelJawGripper;
 use super::vec3::{cross, normalize, Vec3};
-use crate::egi::{begi, egi, normal_cells, Begi};
+use crate::egi::{begi, egi_of_cells, normal_cells, Begi};
 use crate::error::{Result, SpectralError};
 use crate::s2_grid::{phi, theta};
 use crate::sht::forward;
@@ -77,37 +77,37 @@ pub fn closing_cell_pairs(
     // (a curved wall) that crosses a pole fills little area there and its
     // axes fall under the threshold: no closing axis near the vertical was
     // ever named. Correlating once more with the pole turned level covers them.
-    let namings = [IDENTITY, POLE_LEVEL]
-        .into_iter()
-        .flat_map(|turn| [(turn, Weighting::Occupancy), (turn, Weighting::Density)]);
-    for (turn, weighting) in namings {
+    for turn in [IDENTITY, POLE_LEVEL] {
         let turned: Vec<Vec3> = object_normals.iter().map(|v| apply(&turn, *v)).collect();
-        let (axes, values) = named_axes(&turned, weighting, &hand, bandwidth, threshold)?;
-        if axes.is_empty() {
-            continue;
+        let cells = normal_cells(&turned, bandwidth)?;
+        let mut occupancy = vec![0.0; n * n];
+        for &c in &cells {
+            occupancy[c] = 1.0;
         }
-        let back: Vec<Vec3> = axes.iter().map(|a| apply_transposed(&turn, *a)).collect();
-        let cells = normal_cells(&back, bandwidth)?;
-        for (cell, value) in cells.into_iter().zip(values) {
-            let row = cell / n;
-            if row == 0 || row == n - 1 {
-                // The cells of a polar row all touch the pole: a direction near
-                // it names them all (a normal along the axis sits in column 0).
-                for c in row * n..(row + 1) * n {
-                    best[c] = best[c].max(value);
-                }
-            } else {
-                best[cell] = best[cell].max(value);
+        let density = egi_of_cells(cells, bandwidth);
+        for grid in [occupancy, density] {
+            let (axes, values) = named_axes(&grid, &hand, bandwidth, threshold)?;
+            if axes.is_empty() {
+                continue;
+            }
+            let back: Vec<Vec3> = axes.iter().map(|a| apply_transposed(&turn, *a)).collect();
+            for (cell, value) in normal_cells(&back, bandwidth)?.into_iter().zip(values) {
+                // A polar row is one pair, named by its first cell: see finger_candidates.
+                let row = cell / n;
+                let named = if row == 0 || row == n - 1 {
+                    row * n
+                } else {
+                    cell
+                };
+                best[named] = best[named].max(value);
             }
         }
     }
     let n_cells = n * n;
     let occupied = |map: &Begi, c: usize| !finger_candidates(map, c).is_empty();
     let generic = normalize([0.31, 0.53, 0.79]);
-    // A polar row is one pair (its first cell stands for it): see finger_candidates.
-    let polar_but_first = |c: usize| (c < n || c >= n_cells - n) && !c.is_multiple_of(n);
     let pairs = (0..n_cells)
-        .filter(|&c| best[c] > f64::NEG_INFINITY && !polar_but_first(c))
+        .filter(|&c| best[c] > f64::NEG_INFINITY)
         .filter(|&c| super::vec3::dot(cell_direction(c, bandwidth), generic) >= 0.0)
         .filter(|&c| occupied(&object, c) && occupied(&opposite, c))
         .map(|c| CellPair {
@@ -135,15 +135,6 @@ pub fn finger_candidates(map: &Begi, cell: usize) -> &[usize] {
     &map.point_indices[map.cell_start[cells.start]..map.cell_start[cells.end]]
 }
 
-/// What the object's normals put in each cell of the grid correlated.
-#[derive(Debug, Clone, Copy)]
-enum Weighting {
-    /// The BEGI: 1 where a cell holds a normal.
-    Occupancy,
-    /// The EGI: the cell's share of the normals per solid angle.
-    Density,
-}
-
 /// No turn.
 const IDENTITY: [Vec3; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
@@ -158,22 +149,17 @@ fn apply_transposed(m: &[Vec3; 3], v: Vec3) -> Vec3 {
     [0, 1, 2].map(|i| m[0][i] * v[0] + m[1][i] * v[1] + m[2][i] * v[2])
 }
 
-/// The closing axes (in the frame of `normals`) of the rotations whose
-/// correlation of the normals' BEGI or EGI (`weighting`) with the hand's
-/// BEGI (`hand`, its spherical harmonic coefficients) exceeds `threshold`
-/// times the largest, with their correlation relative to the largest.
+/// The closing axes (in the frame of the normals binned in `grid`, their BEGI
+/// or EGI on the `(2B)^2` grid) of the rotations whose correlation of `grid`
+/// with the hand's BEGI (`hand`, its spherical harmonic coefficients) exceeds
+/// `threshold` times the largest, with their correlation relative to the largest.
 fn named_axes(
-    normals: &[Vec3],
-    weighting: Weighting,
+    grid: &[f64],
     hand: &[Complex64],
     bandwidth: usize,
     threshold: f64,
 ) -> Result<(Vec<Vec3>, Vec<f64>)> {
-    let grid = match weighting {
-        Weighting::Occupancy => begi(normals, bandwidth)?.occupancy,
-        Weighting::Density => egi(normals, bandwidth)?,
-    };
-    let f = forward(&grid, bandwidth)?;
+    let f = forward(grid, bandwidth)?;
     let correlation = so3_correlation(&f, hand)?;
     let peak = correlation
         .values
