@@ -3,11 +3,13 @@
 //!
 //! 1. Hand orientations from the SO(3) correlation of the BEGIs of object and
 //!    gripper ([`super::grasp_candidates`]).
-//! 2. Per orientation (in parallel): the object points under each finger's
-//!    normal cell are the contact candidates; each candidate of one finger is
-//!    paired with the most directly opposite candidate of the other that
-//!    fits between the jaws and on the pads and is in force closure
-//!    ([`super::force_closure`]).
+//! 2. Per closing axis (in parallel): the object points under each finger's
+//!    normal cell are the contact candidates; in each orientation about the
+//!    axis, each candidate of one finger is paired with the most directly
+//!    opposite candidate of the other that fits between the jaws and on the
+//!    pads and is in force closure ([`super::force_closure`]). Only the pad
+//!    fit changes as the hand turns about the axis, so the partners are
+//!    found once per axis (`partners`).
 //! 3. Wrist poses per pair: the pads slide along the approach axis over the
 //!    range that keeps both contacts on them (deepest first), centred across
 //!    them; poses that fall in the same small cell of the hand frame are one
@@ -29,16 +31,18 @@ use std::hash::BuildHasherDefault;
 use super::grasp_set::{merge_and_sort, CellHasher, CellMap, Grasp};
 use super::gripper::ParallelJawGripper;
 use super::locomo::{LazySurfaceShifts, PadShifts};
-use super::vec3::{from_frame, to_frame, Vec3};
+use super::vec3::{from_frame, Vec3};
 mod approach_pair;
 mod options;
 mod palm_stop;
+mod partners;
 mod seeds;
 mod settle;
 mod stability;
 
 use options::check_options;
 pub use options::GraspOptions;
+use partners::Partners;
 use stability::Stability;
 
 use crate::egi::Begi;
@@ -306,19 +310,23 @@ pub fn plan_grasps_among(
                 if finger0.is_empty() {
                     return out;
                 }
+                let partners = context.partners((first, second, closing), &finger0, &finger1);
+                if !partners.any() {
+                    return out;
+                }
                 for k in 0..(if half > 0 { half } else { steps }) {
                     let (s, c) = approach_angle(k, steps).sin_cos();
                     let direct = context.approach(
                         frame_about(closing, first, second, c, s),
-                        &finger0,
-                        &finger1,
+                        &partners,
+                        (c, s),
                     );
                     let turned = (half > 0)
                         .then(|| {
                             context.approach(
                                 frame_about(closing, first, second, -c, -s),
-                                &finger0,
-                                &finger1,
+                                &partners,
+                                (-c, -s),
                             )
                         })
                         .flatten();
@@ -459,18 +467,12 @@ impl Context<'_> {
     /// The contact candidates, contact pairs and wrist pose seeds of one hand
     /// orientation, with the window of hand coordinates its queries reach;
     /// None without a contact pair.
-    fn approach(&self, axes: [Vec3; 3], finger0: &[usize], finger1: &[usize]) -> Option<Approach> {
-        let to_hand = |&i: &usize| HandPoint {
-            index: i,
-            p: to_frame(&axes, self.object_points[i]),
-            n: to_frame(&axes, self.normals[i]),
-        };
-        let a: Vec<HandPoint> = finger0.iter().map(to_hand).collect();
-        let b: Vec<HandPoint> = finger1.iter().map(to_hand).collect();
-        let pairs = self.contact_pairs(&a, &b);
+    fn approach(&self, axes: [Vec3; 3], partners: &Partners, turn: (f64, f64)) -> Option<Approach> {
+        let pairs = partners.pairs(turn);
         if pairs.is_empty() {
             return None;
         }
+        let (a, b) = partners.hand_points(turn);
         let seeds = self.wrist_poses(&a, &b, &pairs, &axes);
         // Only scene points across the approach axis from some seed can touch
         // the hand, and along it only those from the back of the approach

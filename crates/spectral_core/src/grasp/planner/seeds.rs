@@ -3,71 +3,10 @@
 //! palm allows.
 
 use super::{Candidate, CellMap, Context, HandPoint};
-use crate::grasp::force_closure::antipodal;
 use crate::grasp::grasp_collision::HandFrameGrid;
 use crate::grasp::vec3::{to_frame, Vec3};
 
 impl Context<'_> {
-    /// Each candidate of either finger with its most directly opposite partner
-    /// that fits the jaws and pads and is in force closure (pairs of indices
-    /// into `a` and `b`, deduplicated, sorted).
-    pub(super) fn contact_pairs(&self, a: &[HandPoint], b: &[HandPoint]) -> Vec<(u32, u32)> {
-        let g = self.gripper;
-        let m = self.options.pad_margin;
-        let (max_dx, max_dz) = (g.pad_width - 2.0 * m, g.pad_length - 2.0 * m);
-        let (w_lo, w_hi) = self.width_range;
-        let closing = [0.0, 1.0, 0.0];
-        // The squared offset across the closing axis of a pair that fits the
-        // jaws and pads; force closure is tested apart, only for pairs that
-        // would beat the best so far.
-        let offset = |pa: &HandPoint, pb: &HandPoint| -> Option<f64> {
-            let w = pa.p[1] - pb.p[1];
-            if w < w_lo || w > w_hi {
-                return None;
-            }
-            let dx = pa.p[0] - pb.p[0];
-            let dz = pa.p[2] - pb.p[2];
-            if dx.abs() > max_dx || dz.abs() > max_dz {
-                return None;
-            }
-            Some(dx * dx + dz * dz)
-        };
-        let closes =
-            |pa: &HandPoint, pb: &HandPoint| antipodal(self.cone, pa.p, pa.n, pb.p, pb.n, closing);
-        let (order_a, xs_a) = by_x(a);
-        let (order_b, xs_b) = by_x(b);
-        let mut pairs = Vec::new();
-        for (ia, pa) in a.iter().enumerate() {
-            let partner = nearest_partner(
-                &order_b,
-                &xs_b,
-                pa.p[0],
-                max_dx,
-                |ib| offset(pa, &b[ib as usize]),
-                |ib| closes(pa, &b[ib as usize]),
-            );
-            if let Some(ib) = partner {
-                pairs.push((ia as u32, ib));
-            }
-        }
-        for (ib, pb) in b.iter().enumerate() {
-            let partner = nearest_partner(
-                &order_a,
-                &xs_a,
-                pb.p[0],
-                max_dx,
-                |ia| offset(&a[ia as usize], pb),
-                |ia| closes(&a[ia as usize], pb),
-            );
-            if let Some(ia) = partner {
-                pairs.push((ia, ib as u32));
-            }
-        }
-        pairs.sort_unstable();
-        pairs.dedup();
-        pairs
-    }
-
     /// Wrist pose seeds of the contact pairs: centred across both contacts,
     /// with the range of approach depths `z` that keeps them on the pads
     /// (`tcp_hand[2]` the deepest, `width` the seed width); one per cell of
@@ -234,70 +173,6 @@ pub(super) fn a_width_apart(
         })
         .collect();
     (keep0, keep1)
-}
-
-/// Candidates sorted by hand `x`: their indices and their `x`.
-fn by_x(points: &[HandPoint]) -> (Vec<u32>, Vec<f64>) {
-    let mut order: Vec<u32> = (0..points.len() as u32).collect();
-    order.sort_by(|&i, &j| points[i as usize].p[0].total_cmp(&points[j as usize].p[0]));
-    let xs: Vec<f64> = order.iter().map(|&i| points[i as usize].p[0]).collect();
-    (order, xs)
-}
-
-/// The partner (index into `order`'s candidates, sorted by `x` in `xs`) with
-/// the smallest squared offset `offset(i)` (ties: the smaller index) among
-/// those within `max_dx` of `x` that have an offset and for which `closes(i)`.
-/// Scans outwards from `x` and stops where `dx^2` alone exceeds the best
-/// offset, and tests `closes` (force closure, the dear part) only for a better one.
-#[inline]
-fn nearest_partner(
-    order: &[u32],
-    xs: &[f64],
-    x: f64,
-    max_dx: f64,
-    offset: impl Fn(u32) -> Option<f64>,
-    closes: impl Fn(u32) -> bool,
-) -> Option<u32> {
-    let first = xs.partition_point(|&v| v < x - max_dx);
-    let last = xs.partition_point(|&v| v <= x + max_dx);
-    let middle = first + xs[first..last].partition_point(|&v| v < x);
-    let mut best: Option<(f64, u32)> = None;
-    scan_partners(middle..last, order, xs, x, &offset, &closes, &mut best);
-    scan_partners(
-        (first..middle).rev(),
-        order,
-        xs,
-        x,
-        &offset,
-        &closes,
-        &mut best,
-    );
-    best.map(|(_, i)| i)
-}
-
-/// One direction of [`nearest_partner`]'s scan, improving `best`.
-#[inline]
-fn scan_partners(
-    ks: impl Iterator<Item = usize>,
-    order: &[u32],
-    xs: &[f64],
-    x: f64,
-    offset: &impl Fn(u32) -> Option<f64>,
-    closes: &impl Fn(u32) -> bool,
-    best: &mut Option<(f64, u32)>,
-) {
-    for k in ks {
-        let dx = xs[k] - x;
-        if best.is_some_and(|(bd, _)| dx * dx > bd) {
-            return;
-        }
-        let i = order[k];
-        if let Some(d) = offset(i) {
-            if best.is_none_or(|(bd, bi)| d < bd || (d == bd && i < bi)) && closes(i) {
-                *best = Some((d, i));
-            }
-        }
-    }
 }
 
 #[cfg(test)]
