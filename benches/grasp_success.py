@@ -341,6 +341,13 @@ def main() -> None:
                 object_tolerance=0.006,
                 occluded=hidden,
             )
+            if VERBOSE:
+                outcome = (
+                    f"top score {grasps.scores[0]:.4f}, width {1000 * grasps.widths[0]:.1f} mm"
+                    if len(grasps)
+                    else f"no grasp: {grasps.reason}"
+                )
+                print(f"  heap {seed} target {name}: {outcome}")
             record(
                 "heap spectgrasp",
                 trial(model, ids, heap.cell, name, grasps.poses[0], float(grasps.widths[0]))
