@@ -130,6 +130,61 @@ impl KdTree {
         (best.index != usize::MAX).then_some(best)
     }
 
+    /// The nearest point to `query` within `max_distance` (boundary included)
+    /// among those whose index passes `keep`, ties in distance by the smaller
+    /// index: the first of [`KdTree::within_radius`] that passes, without
+    /// gathering the others.
+    pub fn first_within_where(
+        &self,
+        query: [f64; 3],
+        max_distance: f64,
+        keep: impl Fn(usize) -> bool,
+    ) -> Option<Neighbour> {
+        if max_distance.is_nan() || max_distance < 0.0 {
+            return None;
+        }
+        let mut best = Neighbour {
+            index: usize::MAX,
+            dist_sq: max_distance * max_distance,
+        };
+        self.first_in(0, &query, &keep, &mut best);
+        (best.index != usize::MAX).then_some(best)
+    }
+
+    /// As [`KdTree::nearest_within_where`], with ties by index.
+    fn first_in(
+        &self,
+        node: usize,
+        q: &[f64; 3],
+        keep: &impl Fn(usize) -> bool,
+        best: &mut Neighbour,
+    ) {
+        let n = self.nodes[node];
+        if n.axis == LEAF {
+            for j in n.start as usize..n.end as usize {
+                let d = dist_sq(&self.points[j], q);
+                let i = self.indices[j] as usize;
+                if (d < best.dist_sq || (d == best.dist_sq && i < best.index)) && keep(i) {
+                    *best = Neighbour {
+                        index: i,
+                        dist_sq: d,
+                    };
+                }
+            }
+            return;
+        }
+        let diff = q[n.axis as usize] - n.split;
+        let (near, far) = if diff < 0.0 {
+            (n.left, n.right)
+        } else {
+            (n.right, n.left)
+        };
+        self.first_in(near as usize, q, keep, best);
+        if diff * diff <= best.dist_sq {
+            self.first_in(far as usize, q, keep, best);
+        }
+    }
+
     /// As [`KdTree::nearest_within`], starting from `guess`, a point known to
     /// lie `guess.dist_sq` from `query` (e.g. last iteration's match): its
     /// distance prunes the search from the start.
@@ -495,6 +550,28 @@ mod tests {
             assert_eq!(got, want);
         }
         assert!(tree.within_radius([0.0; 3], -1.0).is_empty());
+    }
+
+    #[test]
+    fn first_within_where_is_the_first_of_the_radius_search_that_passes() {
+        // A grid: many points at exactly the same distance, so ties decide.
+        let points: Vec<[f64; 3]> = (0..1000)
+            .map(|i| [(i % 10) as f64, (i / 10 % 10) as f64, (i / 100) as f64])
+            .collect();
+        let tree = KdTree::build(&points).unwrap();
+        for (k, q) in random_points(200, 9).into_iter().enumerate() {
+            let q = q.map(|v| (v * 10.0).round() / 2.0);
+            let keep = |i: usize| (i * 7 + k) % 5 != 0;
+            for radius in [0.0, 1.0, 1.5, 3.0] {
+                let expected = tree
+                    .within_radius(q, radius)
+                    .into_iter()
+                    .find(|nb| keep(nb.index));
+                assert_eq!(tree.first_within_where(q, radius, keep), expected);
+            }
+        }
+        assert_eq!(tree.first_within_where([0.0; 3], -1.0, |_| true), None);
+        assert_eq!(tree.first_within_where([0.0; 3], f64::NAN, |_| true), None);
     }
 
     #[test]

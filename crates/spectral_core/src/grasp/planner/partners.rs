@@ -102,45 +102,34 @@ impl Partners {
             lists.start.push(0);
             let across: Vec<Vec3> = to.iter().map(|q| [q.p[0], q.p[1], 0.0]).collect();
             let tree = KdTree::build(&across).ok();
-            let mut near = Vec::new();
             for pf in from {
                 // The closing axis in the candidate's own cone: else no pair.
                 let sign = if from_is_a { 1.0 } else { -1.0 };
                 let faces = cone.contains(pf.n.map(|c| sign * c), axis);
                 if let (Some(tree), true) = (&tree, faces) {
-                    // Nearest first, those within `sure` (which end the list
-                    // at the first that pairs), then the rest within reach.
                     let query = [pf.p[0], pf.p[1], 0.0];
-                    for (beyond_sq, radius) in [(-1.0, sure), (sure * sure, reach)] {
-                        near.clear();
-                        near.extend(
-                            tree.within_radius(query, radius)
-                                .into_iter()
-                                .filter(|nb| nb.dist_sq > beyond_sq),
-                        );
-                        let mut done = false;
-                        for nb in &near {
-                            let pt = &to[nb.index];
-                            let (pa, pb) = if from_is_a { (pf, pt) } else { (pt, pf) };
-                            let w = pa.p[2] - pb.p[2];
-                            if w < w_lo
-                                || w > w_hi
-                                || !antipodal(cone, pa.p, pa.n, pb.p, pb.n, axis)
-                            {
-                                continue;
+                    let pairs = |ib: usize| {
+                        let pt = &to[ib];
+                        let (pa, pb) = if from_is_a { (pf, pt) } else { (pt, pf) };
+                        let w = pa.p[2] - pb.p[2];
+                        w >= w_lo && w <= w_hi && antipodal(cone, pa.p, pa.n, pb.p, pb.n, axis)
+                    };
+                    let mut push = |ib: usize| {
+                        let pt = &to[ib];
+                        lists
+                            .partners
+                            .push((ib as u32, pf.p[0] - pt.p[0], pf.p[1] - pt.p[1]));
+                    };
+                    // The nearest partner within `sure` is the only one any
+                    // approach takes; without one, every partner within reach
+                    // beyond it, nearest first.
+                    if let Some(nb) = tree.first_within_where(query, sure, pairs) {
+                        push(nb.index);
+                    } else if reach > sure {
+                        for nb in tree.within_radius(query, reach) {
+                            if nb.dist_sq > sure * sure && pairs(nb.index) {
+                                push(nb.index);
                             }
-                            lists.partners.push((
-                                nb.index as u32,
-                                pf.p[0] - pt.p[0],
-                                pf.p[1] - pt.p[1],
-                            ));
-                            if nb.dist_sq <= sure * sure {
-                                done = true;
-                                break;
-                            }
-                        }
-                        if done || reach <= sure {
-                            break;
                         }
                     }
                 }
