@@ -561,7 +561,7 @@ mod tests {
         let tree = KdTree::build(&points).unwrap();
         for (k, q) in random_points(200, 9).into_iter().enumerate() {
             let q = q.map(|v| (v * 10.0).round() / 2.0);
-            let keep = |i: usize| (i * 7 + k) % 5 != 0;
+            let keep = |i: usize| !(i * 7 + k).is_multiple_of(5);
             for radius in [0.0, 1.0, 1.5, 3.0] {
                 let expected = tree
                     .within_radius(q, radius)
