@@ -98,7 +98,7 @@ impl KdTree {
             index: usize::MAX,
             dist_sq: f64::INFINITY,
         };
-        self.nearest_in(0, &query, &|_| true, &mut best);
+        self.nearest_in(0, &query, &|_| true, &mut best, false);
         best
     }
 
@@ -110,7 +110,7 @@ impl KdTree {
             index: usize::MAX,
             dist_sq: max_distance * max_distance,
         };
-        self.nearest_in(0, &query, &|_| true, &mut best);
+        self.nearest_in(0, &query, &|_| true, &mut best, false);
         (best.index != usize::MAX).then_some(best)
     }
 
@@ -126,7 +126,7 @@ impl KdTree {
             index: usize::MAX,
             dist_sq: max_distance * max_distance,
         };
-        self.nearest_in(0, &query, &keep, &mut best);
+        self.nearest_in(0, &query, &keep, &mut best, false);
         (best.index != usize::MAX).then_some(best)
     }
 
@@ -147,42 +147,8 @@ impl KdTree {
             index: usize::MAX,
             dist_sq: max_distance * max_distance,
         };
-        self.first_in(0, &query, &keep, &mut best);
+        self.nearest_in(0, &query, &keep, &mut best, true);
         (best.index != usize::MAX).then_some(best)
-    }
-
-    /// As [`KdTree::nearest_within_where`], with ties by index.
-    fn first_in(
-        &self,
-        node: usize,
-        q: &[f64; 3],
-        keep: &impl Fn(usize) -> bool,
-        best: &mut Neighbour,
-    ) {
-        let n = self.nodes[node];
-        if n.axis == LEAF {
-            for j in n.start as usize..n.end as usize {
-                let d = dist_sq(&self.points[j], q);
-                let i = self.indices[j] as usize;
-                if (d < best.dist_sq || (d == best.dist_sq && i < best.index)) && keep(i) {
-                    *best = Neighbour {
-                        index: i,
-                        dist_sq: d,
-                    };
-                }
-            }
-            return;
-        }
-        let diff = q[n.axis as usize] - n.split;
-        let (near, far) = if diff < 0.0 {
-            (n.left, n.right)
-        } else {
-            (n.right, n.left)
-        };
-        self.first_in(near as usize, q, keep, best);
-        if diff * diff <= best.dist_sq {
-            self.first_in(far as usize, q, keep, best);
-        }
     }
 
     /// As [`KdTree::nearest_within`], starting from `guess`, a point known to
@@ -203,7 +169,7 @@ impl KdTree {
                 dist_sq: bound,
             }
         };
-        self.nearest_in(0, &query, &|_| true, &mut best);
+        self.nearest_in(0, &query, &|_| true, &mut best, false);
         (best.index != usize::MAX).then_some(best)
     }
 
@@ -251,20 +217,26 @@ impl KdTree {
         }
     }
 
+    /// Improves `best` with the points under `node` nearer to `q` that pass
+    /// `keep`; with `ties`, a point as near as `best` and of smaller index
+    /// wins too (and subtrees as far as `best` are searched).
     fn nearest_in(
         &self,
         node: usize,
         q: &[f64; 3],
         keep: &impl Fn(usize) -> bool,
         best: &mut Neighbour,
+        ties: bool,
     ) {
         let n = self.nodes[node];
         if n.axis == LEAF {
             for j in n.start as usize..n.end as usize {
                 let d = dist_sq(&self.points[j], q);
-                if d < best.dist_sq && keep(self.indices[j] as usize) {
+                let i = self.indices[j] as usize;
+                let better = d < best.dist_sq || (ties && d == best.dist_sq && i < best.index);
+                if better && keep(i) {
                     *best = Neighbour {
-                        index: self.indices[j] as usize,
+                        index: i,
                         dist_sq: d,
                     };
                 }
@@ -277,9 +249,10 @@ impl KdTree {
         } else {
             (n.right, n.left)
         };
-        self.nearest_in(near as usize, q, keep, best);
-        if diff * diff < best.dist_sq {
-            self.nearest_in(far as usize, q, keep, best);
+        self.nearest_in(near as usize, q, keep, best, ties);
+        let gap = diff * diff;
+        if gap < best.dist_sq || (ties && gap == best.dist_sq) {
+            self.nearest_in(far as usize, q, keep, best, ties);
         }
     }
 

@@ -239,6 +239,15 @@ pub fn frame_about(closing: Vec3, first: Vec3, second: Vec3, c: f64, s: f64) -> 
     [x, closing, z]
 }
 
+/// Coordinates `(u, v, y)` in a closing axis's basis (`first`, `second`,
+/// closing) turned into the hand frame of [`frame_about`] with cosine and
+/// sine `(c, s)`: `(c v - s u, y, c u + s v)`. The one formula for scene
+/// points, candidates and offsets, so that they agree to the bit.
+#[inline]
+pub fn axis_to_hand((c, s): (f64, f64), [u, v, y]: Vec3) -> Vec3 {
+    [c * v - s * u, y, c * u + s * v]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

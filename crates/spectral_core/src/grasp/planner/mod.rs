@@ -22,8 +22,8 @@ use rayon::prelude::*;
 
 use super::force_closure::FrictionCone;
 use super::grasp_candidates::{
-    approach_angle, cell_direction, closing_basis, closing_cell_pairs, finger_candidates,
-    frame_about,
+    approach_angle, axis_to_hand, cell_direction, closing_basis, closing_cell_pairs,
+    finger_candidates, frame_about,
 };
 use super::grasp_collision::{CollisionModel, HandFrameGrid, TablePlane};
 use std::hash::BuildHasherDefault;
@@ -335,10 +335,7 @@ pub fn plan_grasps_among(
                     }
                     projection.fill(context.scene);
                     let values = &projection.values;
-                    let hand = |i: usize| {
-                        let [u, v, y] = values[i];
-                        [c * v - s * u, y, c * u + s * v]
-                    };
+                    let hand = |i: usize| axis_to_hand((c, s), values[i]);
                     let [d, t] = context.grasps_of_pair(grid, witness, hand, direct, turned);
                     out[k] = d;
                     if half > 0 {

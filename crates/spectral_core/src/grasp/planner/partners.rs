@@ -9,6 +9,7 @@
 
 use super::{Context, HandPoint};
 use crate::grasp::force_closure::{antipodal, FrictionCone};
+use crate::grasp::grasp_candidates::axis_to_hand;
 use crate::grasp::vec3::{dot, Vec3};
 use crate::kdtree::KdTree;
 
@@ -102,9 +103,10 @@ impl Partners {
             lists.start.push(0);
             let across: Vec<Vec3> = to.iter().map(|q| [q.p[0], q.p[1], 0.0]).collect();
             let tree = KdTree::build(&across).ok();
+            // Finger 1's normals face against the closing axis.
+            let sign = if from_is_a { 1.0 } else { -1.0 };
             for pf in from {
                 // The closing axis in the candidate's own cone: else no pair.
-                let sign = if from_is_a { 1.0 } else { -1.0 };
                 let faces = cone.contains(pf.n.map(|c| sign * c), axis);
                 if let (Some(tree), true) = (&tree, faces) {
                     let query = [pf.p[0], pf.p[1], 0.0];
@@ -157,12 +159,11 @@ impl Partners {
     /// The candidates of both fingers in the hand frame of the approach of
     /// cosine and sine `(c, s)` about the axis (see
     /// [`crate::grasp::grasp_candidates::frame_about`]).
-    pub fn hand_points(&self, (c, s): (f64, f64)) -> (Vec<HandPoint>, Vec<HandPoint>) {
-        let turn = |[u, v, y]: Vec3| [c * v - s * u, y, c * u + s * v];
+    pub fn hand_points(&self, turn: (f64, f64)) -> (Vec<HandPoint>, Vec<HandPoint>) {
         let hand = |q: &AxisPoint| HandPoint {
             index: q.index,
-            p: turn(q.p),
-            n: turn(q.n),
+            p: axis_to_hand(turn, q.p),
+            n: axis_to_hand(turn, q.n),
         };
         (
             self.a.iter().map(hand).collect(),
@@ -174,9 +175,10 @@ impl Partners {
     /// finger with its nearest partner whose offset fits the pads in that
     /// approach's frame (pairs of indices into finger 0's and finger 1's
     /// candidates, deduplicated, sorted).
-    pub fn pairs(&self, (c, s): (f64, f64)) -> Vec<(u32, u32)> {
+    pub fn pairs(&self, turn: (f64, f64)) -> Vec<(u32, u32)> {
         let fits = |&&(_, du, dv): &&(u32, f64, f64)| {
-            (c * dv - s * du).abs() <= self.max_dx && (c * du + s * dv).abs() <= self.max_dz
+            let [dx, _, dz] = axis_to_hand(turn, [du, dv, 0.0]);
+            dx.abs() <= self.max_dx && dz.abs() <= self.max_dz
         };
         let mut pairs = Vec::new();
         for ia in 0..self.a.len() {
@@ -235,10 +237,7 @@ mod tests {
         (max_dx, max_dz): (f64, f64),
         (c, s): (f64, f64),
     ) -> Vec<(u32, u32)> {
-        let hand = |q: &AxisPoint| {
-            let t = |[u, v, y]: Vec3| [c * v - s * u, y, c * u + s * v];
-            (t(q.p), t(q.n))
-        };
+        let hand = |q: &AxisPoint| (axis_to_hand((c, s), q.p), axis_to_hand((c, s), q.n));
         let (ha, hb): (Vec<_>, Vec<_>) =
             (a.iter().map(hand).collect(), b.iter().map(hand).collect());
         let offset = |ia: usize, ib: usize| -> Option<f64> {
