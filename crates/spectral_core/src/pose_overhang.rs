@@ -280,15 +280,18 @@ impl NearModel {
         }
         let mut marked = vec![false; grid.len()];
         let [nx, ny, nz] = grid.shape;
-        for x in 1..nx - 1 {
-            for y in 1..ny - 1 {
-                for z in 1..nz - 1 {
+        // Every occupied cell, the outermost too: rounding can put a point
+        // on the grid's lowest face in the padding cell.
+        let around = |c: usize, n: usize| c.saturating_sub(1)..=(c + 1).min(n - 1);
+        for x in 0..nx {
+            for y in 0..ny {
+                for z in 0..nz {
                     if !occupied[grid.linear_index([x, y, z])] {
                         continue;
                     }
-                    for i in x - 1..=x + 1 {
-                        for j in y - 1..=y + 1 {
-                            for k in z - 1..=z + 1 {
+                    for i in around(x, nx) {
+                        for j in around(y, ny) {
+                            for k in around(z, nz) {
                                 marked[grid.linear_index([i, j, k])] = true;
                             }
                         }
@@ -455,6 +458,23 @@ mod tests {
             }
         }
         assert!(ruled_out > 20000, "{ruled_out}");
+    }
+
+    #[test]
+    fn the_near_model_grid_holds_points_near_the_models_lowest_face() {
+        // A square patch at x = -4 cm and cells of 2 cm: (x - origin) / cell
+        // rounds to just below 1, so the patch's points fall in the padding
+        // cell along x.
+        let reach = 0.02;
+        let patch: Vec<[f64; 3]> = (0..31)
+            .flat_map(|j| {
+                (0..31).map(move |k| [-0.04, -0.03 + 0.002 * j as f64, -0.03 + 0.002 * k as f64])
+            })
+            .collect();
+        let grid = NearModel::new(&patch, reach).unwrap();
+        for q in [[-0.05, 0.0, 0.0], [-0.03, 0.01, -0.01], [-0.04, 0.03, 0.03]] {
+            assert!(grid.may_hold(q), "{q:?}");
+        }
     }
 
     #[test]
