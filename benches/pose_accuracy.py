@@ -291,6 +291,8 @@ class Trial:
     score: float | None = None
     candidates: int = 0
     seconds: float = 0.0
+    # The estimator's own split of its time (PoseResult.seconds), by stage.
+    stage_seconds: dict[str, float] = field(default_factory=dict)
     warning: str | None = None
     error: str | None = None
     diameter_mm: float = 0.0
@@ -368,6 +370,7 @@ def run_trial(
     trial.found = bool(result.found)
     trial.warning = result.warning
     trial.candidates = len(result.candidates)
+    trial.stage_seconds = dict(getattr(result, "seconds", {}) or {})
     best = result.best if result.candidates else None
     if best is not None:
         trial.score = float(best.score)
@@ -439,6 +442,11 @@ def summarize(trials: Sequence[Trial]) -> dict[str, Any]:
         "errors": sum(t.error is not None for t in trials),
         "median_seconds": statistics.median(times) if times else None,
         "p90_seconds": float(np.percentile(times, 90)) if times else None,
+        "median_stage_seconds": {
+            stage: statistics.median(t.stage_seconds[stage] for t in with_stage)
+            for stage in dict.fromkeys(k for t in trials for k in t.stage_seconds)
+            if (with_stage := [t for t in trials if stage in t.stage_seconds])
+        },
         "median_add_s_mm": _median([t.add_s_mm for t in present]),
         "median_rot_err_deg": _median([t.rot_err_deg for t in present]),
         "median_trans_err_mm": _median([t.trans_err_mm for t in present]),
@@ -537,6 +545,10 @@ def print_targets(summary: Mapping[str, Any], views: int) -> None:
     )
     p90 = summary["p90_seconds"]
     print(f"  {'p90 time per object':42s} {'-' if p90 is None else f'{p90:.3f} s':>10s}")
+    stages = summary["median_stage_seconds"]
+    if stages:
+        split = ", ".join(f"{stage} {v:.3f}" for stage, v in stages.items())
+        print(f"  {'median time per stage (s)':42s} {split}")
     for key, label in (
         ("median_add_s_mm", "median ADD-S, present (mm)"),
         ("median_rot_err_deg", "median rotation error, successes (deg)"),
