@@ -24,10 +24,13 @@ Run::
 
     python benches/pose_accuracy.py [--heaps 20] [--objects 6] [--set default|ycb|both]
         [--views 4] [--baseline | --no-baseline] [--quick] [--seed-offset 0]
-        [--json trials.json] [--fake-estimator]
+        [--json trials.json] [--fake-estimator] [--trace]
 
 ``--quick`` is a smoke test (3 heaps, no baseline); ``--fake-estimator`` swaps in a
 stand-in that returns the true pose with noise, to check the harness itself.
+``--trace`` sorts each set's failed present objects by where the right pose was
+lost: never placed by the translation search, placed but ranked out of the poses
+refined, or refined and lost after (``PoseResult.raw``).
 """
 
 from __future__ import annotations
@@ -76,6 +79,9 @@ VISIBLE_DISTANCE = 0.003
 #: and also reported apart, since no estimator can place what was not scanned.
 BURIED_SHARE = 0.1
 QUICK_HEAPS = 3
+#: --trace judges each raw pose by ADD-S on every this-many-th model point
+#: (hundreds of raw poses per trial).
+RAW_TRACE_STRIDE = 10
 
 TARGET_SUCCESS_MULTI = 0.95  # 4 views
 TARGET_SUCCESS_SINGLE = 0.90  # 1 view
@@ -307,6 +313,12 @@ class Trial:
     baseline_rot_err_deg: float | None = None
     baseline_trans_err_mm: float | None = None
     baseline_seconds: float | None = None
+    # With --trace: the raw poses placed, the rank (in the estimator's ranking
+    # for refinement) of the first within the success limit (-1: none), and
+    # whether a right one was among those refined.
+    raw_poses: int | None = None
+    first_right_raw_rank: int | None = None
+    right_raw_refined: bool | None = None
 
 
 @dataclass
@@ -340,6 +352,7 @@ def run_trial(
     models: SetModels,
     views: int,
     baseline: bool,
+    trace: bool = False,
 ) -> Trial:
     T_true = scene.truth.get(name)
     model = models.clouds[name]
@@ -351,6 +364,8 @@ def run_trial(
     kwargs: dict[str, Any] = {}
     if models.viewpoints_ok[name]:
         kwargs["viewpoints"] = scene.viewpoints
+    if trace and not isinstance(estimator, FakeEstimator):
+        kwargs["keep_raw"] = True
     if T_true is not None:
         # How much of the object the scan saw: known before the estimator runs.
         posed = transform(T_true, model.points)
@@ -377,6 +392,9 @@ def run_trial(
     if T_true is None:
         return trial
     limit = ADD_S_FRACTION * models.diameters[name]
+    raw = getattr(result, "raw", None)
+    if raw is not None:
+        trace_raw(trial, raw, model.points, T_true, limit)
     if best is not None:
         T_est = np.asarray(best.T_scene_model, dtype=np.float64)
         error = add_s(model.points, T_est, T_true)
@@ -424,6 +442,35 @@ def _rate(part: int, whole: int) -> float | None:
 
 def _pct(value: float | None) -> str:
     return f"{value:7.1%}" if value is not None else f"{'-':>7s}"
+
+
+def trace_raw(
+    trial: Trial, raw: Any, model_points: FloatArray, T_true: FloatArray, limit: float
+) -> None:
+    """Where the right pose stood among the raw poses (``PoseResult.raw``):
+    ADD-S of each on every RAW_TRACE_STRIDE-th model point."""
+    points = model_points[::RAW_TRACE_STRIDE]
+    right = np.array([add_s(points, T, T_true) < limit for T in raw.poses], dtype=bool)
+    trial.raw_poses = len(right)
+    ranked = np.flatnonzero(right[raw.ranking])
+    trial.first_right_raw_rank = int(ranked[0]) if len(ranked) else -1
+    trial.right_raw_refined = bool(right[raw.refined].any())
+
+
+def print_failure_trace(trials: Sequence[Trial]) -> None:
+    """The failed present trials by where the right pose was lost (with --trace)."""
+    failed = [t for t in trials if t.present and not t.success and t.raw_poses is not None]
+    if not failed:
+        return
+    none = [t for t in failed if t.first_right_raw_rank == -1]
+    ranked_out = [t for t in failed if t.first_right_raw_rank != -1 and not t.right_raw_refined]
+    lost = [t for t in failed if t.right_raw_refined]
+    print(f"  failures traced ({len(failed)}), by where the right pose was lost:")
+    print(f"    {'no right raw pose placed':40s} {len(none):3d}")
+    out = ", ".join(f"{t.object} {t.seed} ({t.first_right_raw_rank})" for t in ranked_out)
+    print(f"    {'right raw pose ranked out of refinement':40s} {len(ranked_out):3d}  {out}")
+    kept = ", ".join(f"{t.object} {t.seed}" for t in lost)
+    print(f"    {'right raw pose refined, lost after':40s} {len(lost):3d}  {kept}")
 
 
 def summarize(trials: Sequence[Trial]) -> dict[str, Any]:
@@ -601,6 +648,12 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         action="store_true",
         help="use a stand-in returning the noisy true pose (tests the harness only)",
     )
+    parser.add_argument(
+        "--trace",
+        action="store_true",
+        help="for each failed present object, say whether the right pose was among the raw "
+        "poses, ranked out of refinement, or refined and lost after (slower)",
+    )
     parser.add_argument("--ycb-folder", type=Path, default=YCB_FOLDER, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.quick:
@@ -644,7 +697,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             names = sorted(scene.truth) + ([scene.absent] if scene.absent else [])
             for name in names:
                 set_trials.append(
-                    run_trial(set_name, scene, name, models, args.views, args.baseline)
+                    run_trial(set_name, scene, name, models, args.views, args.baseline, args.trace)
                 )
         trials.extend(set_trials)
         summary = summarize(set_trials)
@@ -659,6 +712,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         )
         print_object_table(set_trials, list(objects), args.baseline)
         print_targets(summary, args.views)
+        if args.trace:
+            print_failure_trace(set_trials)
         errors = [t for t in set_trials if t.error]
         for t in errors[:5]:
             print(f"  error: seed {t.seed} {t.object}: {t.error}")

@@ -67,6 +67,27 @@ def test_model_alone_at_a_random_pose_is_recovered_precisely(objects) -> None:  
     assert rotation_error_deg(T, T_true) < 1.0
 
 
+def test_keep_raw_returns_the_raw_poses_with_the_refined_ones_among_them(objects, mustard) -> None:  # type: ignore[no-untyped-def]
+    model, estimator = mustard
+    T_true = random_pose(np.random.default_rng(5))
+    scene = reference_cloud(objects["mustard_bottle"], 20000, seed=3).transformed(T_true)
+    assert estimator.estimate(scene).raw is None
+    result = estimator.estimate(scene, keep_raw=True)
+    raw = result.raw
+    assert raw is not None
+    n = len(raw.poses)
+    assert raw.poses.shape == (n, 4, 4) and n >= estimator.rotation_candidates
+    assert sorted(raw.ranking.tolist()) == list(range(n))
+    assert 1 <= len(raw.refined) <= estimator.refine
+    assert len(set(raw.refined.tolist())) == len(raw.refined)
+    assert set(raw.refined.tolist()) <= set(range(n))
+    # The model alone in the scene: a raw pose near the truth is among those
+    # refined, and the best refined pose is the truth.
+    near = [add_s(model, raw.poses[i], T_true) < 0.01 for i in raw.refined]
+    assert any(near)
+    assert add_s(model, result.best.T_scene_model, T_true) < 0.002
+
+
 def test_model_under_the_24_cube_rotations_is_recovered(objects, mustard) -> None:  # type: ignore[no-untyped-def]
     model, estimator = mustard
     obj = objects["mustard_bottle"]

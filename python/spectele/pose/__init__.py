@@ -7,6 +7,7 @@ from .estimator import (
     PoseCandidate,
     PoseEstimator,
     PoseResult,
+    RawCandidates,
     viewpoints_of,
 )
 from .segment import segment_object
@@ -16,6 +17,7 @@ __all__ = [
     "PoseCandidate",
     "PoseEstimator",
     "PoseResult",
+    "RawCandidates",
     "segment_object",
     "viewpoints_of",
 ]

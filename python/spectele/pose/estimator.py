@@ -46,6 +46,7 @@ from ..spectral import egi, rotation_peaks, sh_coefficients, so3_correlation
 from ..spectral._common import check_bandwidth
 
 FloatArray = NDArray[np.float64]
+IndexArray = NDArray[np.intp]
 
 #: A pose scoring at least this is taken as the object being present. Chosen on
 #: simulated heaps with benches/pose_accuracy.py (20 heaps of 6 per object set):
@@ -169,6 +170,20 @@ class PoseCandidate:
 
 
 @dataclass(frozen=True)
+class RawCandidates:
+    """The poses the translation search placed, before any refinement: what
+    the refinement had to choose from (for tracing why a pose was missed)."""
+
+    poses: FloatArray
+    """(N, 4, 4) raw ``T_scene_model``: the global search's, then the regions'."""
+    ranking: IndexArray
+    """Indices into ``poses``, best first by the ranking that picks what to refine."""
+    refined: IndexArray
+    """Indices into ``poses`` of those refined (a rod-like model's each as its best
+    flipped or slid variant)."""
+
+
+@dataclass(frozen=True)
 class PoseResult:
     """Best-first pose candidates and the presence decision."""
 
@@ -177,6 +192,8 @@ class PoseResult:
     threshold: float
     warning: str | None = None
     seconds: dict[str, float] = field(default_factory=dict)
+    raw: RawCandidates | None = None
+    """With ``estimate(..., keep_raw=True)``: the raw poses and what was refined."""
 
     @property
     def best(self) -> PoseCandidate:
@@ -286,6 +303,7 @@ class PoseEstimator:
         scene: PointCloud,
         top_k: int = 5,
         viewpoints: ArrayLike | None = None,
+        keep_raw: bool = False,
     ) -> PoseResult:
         """Poses of the model in ``scene`` (world frame), best first.
 
@@ -294,7 +312,8 @@ class PoseEstimator:
         frames (z forward, x right, y down; their field of view is the
         estimator's ``field_of_view_deg``), or only their positions (V, 3), then
         with an unlimited field of view. Without them one camera above the scene
-        is assumed.
+        is assumed. ``keep_raw`` keeps the raw poses in the result
+        (:class:`RawCandidates`).
         """
         import time
 
@@ -380,6 +399,11 @@ class PoseEstimator:
         keep = max(self.refine - QUICK_ONLY_REFINEMENTS, 1)
         order = list(dict.fromkeys([*by_both[:keep], *by_fitness, *by_both[keep:]]))
         order = order[: self.refine]
+        kept_raw = (
+            RawCandidates(placed.copy(), by_both, np.asarray(order, dtype=np.intp))
+            if keep_raw
+            else None
+        )
         raw = placed[order]
         if self._rod is not None:
             raw = self._rod_variants(coarse_index, quick_maps, raw)
@@ -477,7 +501,9 @@ class PoseEstimator:
                 f"model's visible surface, but fits the scan with a residual of "
                 f"{1e3 * best.rmse:.1f} mm (at most {1e3 * self.max_rmse:.1f} mm for a right pose)"
             )
-        return PoseResult(candidates[:top_k], found, self.presence_threshold, warning, seconds)
+        return PoseResult(
+            candidates[:top_k], found, self.presence_threshold, warning, seconds, kept_raw
+        )
 
     def _rod_variants(
         self, coarse_index: _core.SceneIndex, maps: _core.DepthMaps, T: FloatArray
