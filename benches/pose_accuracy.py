@@ -448,9 +448,13 @@ def trace_raw(
     trial: Trial, raw: Any, model_points: FloatArray, T_true: FloatArray, limit: float
 ) -> None:
     """Where the right pose stood among the raw poses (``PoseResult.raw``):
-    ADD-S of each on every RAW_TRACE_STRIDE-th model point."""
+    ADD-S of each on every RAW_TRACE_STRIDE-th model point, all poses in one
+    nearest-point query against the true-posed points."""
     points = model_points[::RAW_TRACE_STRIDE]
-    right = np.array([add_s(points, T, T_true) < limit for T in raw.poses], dtype=bool)
+    poses = np.asarray(raw.poses, dtype=np.float64)
+    posed = np.einsum("nij,mj->nmi", poses[:, :3, :3], points) + poses[:, None, :3, 3]
+    distances = nearest_distances(posed.reshape(-1, 3), transform(T_true, points))
+    right = distances.reshape(len(poses), len(points)).mean(axis=1) < limit
     trial.raw_poses = len(right)
     ranked = np.flatnonzero(right[raw.ranking])
     trial.first_right_raw_rank = int(ranked[0]) if len(ranked) else -1

@@ -106,12 +106,7 @@ impl KdTree {
     /// prunes with that bound from the start, so queries far from every point
     /// (the hidden side of a model in ICP) stay cheap.
     pub fn nearest_within(&self, query: [f64; 3], max_distance: f64) -> Option<Neighbour> {
-        let mut best = Neighbour {
-            index: usize::MAX,
-            dist_sq: max_distance * max_distance,
-        };
-        self.nearest_in(0, &query, &|_| true, &mut best, false);
-        (best.index != usize::MAX).then_some(best)
+        self.bounded_nearest(query, max_distance, &|_| true, false)
     }
 
     /// As [`KdTree::nearest_within`], among only the points whose index (in
@@ -122,12 +117,7 @@ impl KdTree {
         max_distance: f64,
         keep: impl Fn(usize) -> bool,
     ) -> Option<Neighbour> {
-        let mut best = Neighbour {
-            index: usize::MAX,
-            dist_sq: max_distance * max_distance,
-        };
-        self.nearest_in(0, &query, &keep, &mut best, false);
-        (best.index != usize::MAX).then_some(best)
+        self.bounded_nearest(query, max_distance, &keep, false)
     }
 
     /// The nearest point to `query` within `max_distance` (boundary included)
@@ -143,11 +133,23 @@ impl KdTree {
         if max_distance.is_nan() || max_distance < 0.0 {
             return None;
         }
+        self.bounded_nearest(query, max_distance, &keep, true)
+    }
+
+    /// The nearest point passing `keep` nearer than `max_distance` (as near,
+    /// too, with `ties`: see [`KdTree::nearest_in`]), if any.
+    fn bounded_nearest(
+        &self,
+        query: [f64; 3],
+        max_distance: f64,
+        keep: &impl Fn(usize) -> bool,
+        ties: bool,
+    ) -> Option<Neighbour> {
         let mut best = Neighbour {
             index: usize::MAX,
             dist_sq: max_distance * max_distance,
         };
-        self.nearest_in(0, &query, &keep, &mut best, true);
+        self.nearest_in(0, &query, keep, &mut best, ties);
         (best.index != usize::MAX).then_some(best)
     }
 

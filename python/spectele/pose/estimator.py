@@ -400,9 +400,7 @@ class PoseEstimator:
         order = list(dict.fromkeys([*by_both[:keep], *by_fitness, *by_both[keep:]]))
         order = order[: self.refine]
         kept_raw = (
-            RawCandidates(placed.copy(), by_both, np.asarray(order, dtype=np.intp))
-            if keep_raw
-            else None
+            RawCandidates(placed, by_both, np.asarray(order, dtype=np.intp)) if keep_raw else None
         )
         raw = placed[order]
         if self._rod is not None:
