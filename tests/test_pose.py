@@ -122,6 +122,32 @@ def test_an_absent_object_is_reported_absent(objects, heap_scan) -> None:  # typ
     assert result.warning and "not found" in result.warning
 
 
+def test_the_pruned_raw_ranking_begins_as_the_full_one_and_refines_the_same(
+    objects, heap_scan
+) -> None:  # type: ignore[no-untyped-def]
+    # The overhang test of the raw ranking stops early without keep_raw: the
+    # poses refined, and so every result, must be those of the full ranking.
+    heap, scan = heap_scan
+    name = heap.names[0]
+    estimator = st.PoseEstimator(reference_cloud(objects[name], 20000, seed=0))
+    views = viewpoints_of(scan.T_world_cameras)
+    full = estimator.estimate(scan.cloud, viewpoints=views, keep_raw=True)
+    pruned = estimator.estimate(scan.cloud, viewpoints=views)
+    assert len(full.candidates) == len(pruned.candidates)
+    for a, b in zip(full.candidates, pruned.candidates, strict=True):
+        np.testing.assert_array_equal(a.T_scene_model, b.T_scene_model)
+        assert a.score == b.score
+    raw = full.raw
+    assert raw is not None
+    index = _core.SceneIndex(scan.cloud.points, scan.cloud.normals)
+    unpenalised = np.random.default_rng(1).uniform(0.1, 1.0, len(raw.poses))
+    every = estimator._rank_raw(index, raw.poses, unpenalised, len(raw.poses))
+    for needed in (1, 8, 40):
+        first = estimator._rank_raw(index, raw.poses, unpenalised, needed)
+        assert sorted(first.tolist()) == list(range(len(raw.poses)))
+        np.testing.assert_array_equal(first[:needed], every[:needed])
+
+
 def test_a_pose_that_explains_the_scan_but_fits_it_loosely_is_not_found(objects) -> None:  # type: ignore[no-untyped-def]
     # The mug alone: its right pose fits the sampled surface to a fraction of
     # a millimetre. Asked for a tighter fit than any scan gives, the estimator

@@ -100,6 +100,9 @@ QUICK_NORMAL_COS = 0.5
 QUICK_OVERHANG_BAND = (2.0, 5.0)
 QUICK_OVERHANG_NORMAL_COS = 0.9
 QUICK_OVERHANG_WEIGHT = 10.0
+#: Raw poses given the quick overhang test together, down their rank order
+#: before it (see PoseEstimator._rank_raw).
+RAW_RANKING_BATCH = 32
 #: Of the candidates refined, this many are the best by quick fitness alone.
 QUICK_ONLY_REFINEMENTS = 2
 #: ICP iterations on every refined candidate (coarse model points), and on the
@@ -391,8 +394,21 @@ class PoseEstimator:
             pixel = depth_map_pixel(scene.points, around, self.voxel_size)
             quick_maps = _core.DepthMaps(scene.points, around, pixel, self._tan_half_fov, 0.0)
         coarse_index = _core.SceneIndex(coarse_scene, coarse_normals)
-        quick, overhang_factor = self._quick_fitness(coarse_index, quick_maps, placed)
-        by_both = np.argsort(-(quick * quick * deltas * overhang_factor), kind="stable")
+        sv = self.search_voxel
+        quick, _ = coarse_index.scores(
+            self._search_points,
+            self._search_normals,
+            placed,
+            quick_maps,
+            sv,
+            QUICK_NORMAL_COS,
+            2.0 * sv,
+        )
+        # The refined are the first of by_both, with the best by fitness alone
+        # among them: at most `refine` of by_both are needed.
+        by_both = self._rank_raw(
+            coarse_index, placed, quick * quick * deltas, len(placed) if keep_raw else self.refine
+        )
         # The best few by fitness alone join in: delta_max favours clutter that
         # happens to correlate, fitness alone favours the object's own shape.
         by_fitness = np.argsort(-quick, kind="stable")[:QUICK_ONLY_REFINEMENTS]
@@ -556,6 +572,36 @@ class PoseEstimator:
             FACE_DEPTH,
         )
         return overhanging / np.maximum(explained, 1), reach
+
+    def _rank_raw(
+        self, coarse_index: _core.SceneIndex, T: FloatArray, unpenalised: FloatArray, needed: int
+    ) -> IndexArray:
+        """Raw poses (K, 4, 4) best first by their ``unpenalised`` rank value
+        times their quick overhang factor, exact for the first ``needed``.
+
+        The factor only lowers a value, so the overhang test (the dear part)
+        runs in batches down the unpenalised order and stops once the
+        ``needed``-th best penalised value beats every pose not yet tested;
+        those follow in their unpenalised order."""
+        by_bound = np.argsort(-unpenalised, kind="stable")
+        value = np.full(len(T), -np.inf)
+        batch = max(2 * needed, RAW_RANKING_BATCH)
+        tested = 0
+        while tested < len(T):
+            chunk = by_bound[tested : tested + batch]
+            factor = np.exp(-QUICK_OVERHANG_WEIGHT * self._quick_overhang(coarse_index, T[chunk]))
+            value[chunk] = unpenalised[chunk] * factor
+            tested += len(chunk)
+            if needed <= tested < len(T):
+                best = np.sort(value[by_bound[:tested]])[::-1]
+                if best[needed - 1] > unpenalised[by_bound[tested]]:
+                    break
+        # Equal values in the order of the pose indices, as one stable sort would.
+        done = by_bound[:tested]
+        ranked: IndexArray = np.concatenate(
+            [done[np.lexsort((done, -value[done]))], by_bound[tested:]]
+        )
+        return ranked
 
     def _quick_fitness(
         self, coarse_index: _core.SceneIndex, maps: _core.DepthMaps, T: FloatArray
