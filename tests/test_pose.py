@@ -122,9 +122,7 @@ def test_an_absent_object_is_reported_absent(objects, heap_scan) -> None:  # typ
     assert result.warning and "not found" in result.warning
 
 
-def test_the_pruned_raw_ranking_begins_as_the_full_one_and_refines_the_same(
-    objects, heap_scan
-) -> None:  # type: ignore[no-untyped-def]
+def test_pruned_raw_ranking_begins_as_the_full_one(objects, heap_scan) -> None:  # type: ignore[no-untyped-def]
     # The overhang test of the raw ranking stops early without keep_raw: the
     # poses refined, and so every result, must be those of the full ranking.
     heap, scan = heap_scan
