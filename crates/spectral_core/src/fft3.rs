@@ -335,45 +335,111 @@ impl<T: FftFloat> Fft3Plan<T> {
             });
         }
         Self::check_shape(self.shape)?;
-        let nzc = nz / 2 + 1;
-        let ncols = nzc * ny;
+        let slab_len = ny * nz;
+        Ok(self.forward_slabs(|x, s, out| {
+            let slab = &input[x * slab_len..(x + 1) * slab_len];
+            // A rotated model fills a few slabs and rows of a scene-sized
+            // grid; the transform of zeros is zero, so those are skipped.
+            if slab.iter().all(|&v| v == 0.0) {
+                return false;
+            }
+            for (y, row) in slab.chunks_exact(nz).enumerate() {
+                if row.iter().all(|&v| v == 0.0) {
+                    continue;
+                }
+                for (to, &from) in s.real_row.iter_mut().zip(row) {
+                    *to = T::narrow(from);
+                }
+                self.row_forward(s, y, out);
+            }
+            true
+        }))
+    }
+
+    /// The forward transform of a grid that is 1 in the cells at the sorted,
+    /// distinct linear indices `ones` (row-major `[x][y][z]`) and 0 elsewhere:
+    /// the same bins as [`Fft3Plan::forward`] of that grid, without reading
+    /// (or allocating) the dense grid. A voxelised model fills a few hundred
+    /// of the scene grid's million cells.
+    /// Errors: indices unsorted, repeated or out of range (`OutOfRange`),
+    /// insufficient memory (`TooLarge`).
+    pub fn forward_ones(&self, ones: &[usize]) -> Result<Spectrum3<T>> {
+        let [_, ny, nz] = self.shape;
+        if let Some(at) = (1..ones.len()).find(|&i| ones[i] <= ones[i - 1]) {
+            return Err(SpectralError::OutOfRange {
+                what: "occupied cells",
+                accepted: "strictly increasing linear indices".into(),
+                got: format!("index {} after {} (position {at})", ones[at], ones[at - 1]),
+            });
+        }
+        if let Some(&last) = ones.last().filter(|&&i| i >= self.len()) {
+            return Err(SpectralError::OutOfRange {
+                what: "occupied cells",
+                accepted: format!(
+                    "linear indices below {} (grid {:?})",
+                    self.len(),
+                    self.shape
+                ),
+                got: last.to_string(),
+            });
+        }
+        Self::check_shape(self.shape)?;
+        let slab_len = ny * nz;
+        Ok(self.forward_slabs(|x, s, out| {
+            let first = ones.partition_point(|&i| i < x * slab_len);
+            let last = ones.partition_point(|&i| i < (x + 1) * slab_len);
+            let mut cells = ones[first..last]
+                .iter()
+                .map(|&i| i - x * slab_len)
+                .peekable();
+            if cells.peek().is_none() {
+                return false;
+            }
+            while let Some(&cell) = cells.peek() {
+                let y = cell / nz;
+                s.real_row.fill(T::zero());
+                while let Some(z) = cells.next_if(|&c| c / nz == y).map(|c| c % nz) {
+                    s.real_row[z] = T::one();
+                }
+                self.row_forward(s, y, out);
+            }
+            true
+        }))
+    }
+
+    /// Transforms `s.real_row` along z into row `y` of a slab's `[kz][y]` columns.
+    fn row_forward(&self, s: &mut SlabScratch<T>, y: usize, out: &mut [Complex<T>]) {
+        let ny = self.shape[1];
+        self.r2c
+            .process_with_scratch(&mut s.real_row, &mut s.half_row, &mut s.real_scratch)
+            .expect("row lengths are set by the plan");
+        for (kz, v) in s.half_row.iter().enumerate() {
+            out[kz * ny + y] = *v;
+        }
+    }
+
+    /// The forward transform's two passes; `fill(x, scratch, slab)` puts the
+    /// z-transforms of x-slab `x`'s non-zero rows into `slab` (zeroed before)
+    /// through [`Self::row_forward`], and says whether it had any.
+    fn forward_slabs<F>(&self, fill: F) -> Spectrum3<T>
+    where
+        F: Fn(usize, &mut SlabScratch<T>, &mut [Complex<T>]) -> bool + Sync,
+    {
+        let [nx, ny, nz] = self.shape;
+        let ncols = (nz / 2 + 1) * ny;
 
         // Pass 1, per x-slab: z (real-to-complex), transpose to [kz][y], y.
         let mut work = self.take_work();
         work.par_chunks_mut(ncols)
-            .zip(input.par_chunks(ny * nz))
+            .enumerate()
             .with_min_len(Self::min_task_len(nx))
             .for_each_init(
                 || self.slab_scratch(),
-                |s, (out, slab)| {
-                    // A rotated model fills a few slabs and rows of a scene-sized
-                    // grid; the transform of zeros is zero, so those are skipped.
-                    if slab.iter().all(|&v| v == 0.0) {
-                        out.fill(zero());
-                        return;
+                |s, (x, out)| {
+                    out.fill(zero());
+                    if fill(x, s, out) {
+                        self.fy.process_with_scratch(out, &mut s.complex_scratch);
                     }
-                    for (y, row) in slab.chunks_exact(nz).enumerate() {
-                        if row.iter().all(|&v| v == 0.0) {
-                            for kz in 0..nzc {
-                                out[kz * ny + y] = zero();
-                            }
-                            continue;
-                        }
-                        for (to, &from) in s.real_row.iter_mut().zip(row) {
-                            *to = T::narrow(from);
-                        }
-                        self.r2c
-                            .process_with_scratch(
-                                &mut s.real_row,
-                                &mut s.half_row,
-                                &mut s.real_scratch,
-                            )
-                            .expect("row lengths are set by the plan");
-                        for (kz, v) in s.half_row.iter().enumerate() {
-                            out[kz * ny + y] = *v;
-                        }
-                    }
-                    self.fy.process_with_scratch(out, &mut s.complex_scratch);
                 },
             );
 
@@ -399,10 +465,10 @@ impl<T: FftFloat> Fft3Plan<T> {
                 },
             );
         self.recycle(work);
-        Ok(Spectrum3 {
+        Spectrum3 {
             shape: self.shape,
             data,
-        })
+        }
     }
 
     /// Inverse transform, normalised by `1/(nx ny nz)` so that
@@ -642,6 +708,28 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn transforms_of_unit_cells_equal_those_of_the_dense_grid() {
+        let shape = [6, 5, 8];
+        let plan = Fft3Plan::<f32>::new(shape).unwrap();
+        // Whole slabs and rows empty, several cells in one row, the last cell.
+        let ones = [41, 44, 47, 52, 90, 91, 126, 200, 239];
+        let mut dense = vec![0.0; plan.len()];
+        for &i in &ones {
+            dense[i] = 1.0;
+        }
+        plan.recycle(vec![Complex::new(1.0, 1.0); plan.spectrum_len()]);
+        let sparse = plan.forward_ones(&ones).unwrap();
+        assert_eq!(sparse, plan.forward(&dense).unwrap());
+        assert_eq!(
+            plan.forward_ones(&[]).unwrap(),
+            plan.forward(&vec![0.0; plan.len()]).unwrap()
+        );
+        assert!(plan.forward_ones(&[3, 3]).is_err());
+        assert!(plan.forward_ones(&[5, 2]).is_err());
+        assert!(plan.forward_ones(&[240]).is_err());
     }
 
     #[test]

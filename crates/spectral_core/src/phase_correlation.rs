@@ -75,6 +75,22 @@ impl<T: FftFloat> VoxelSpectrum<T> {
         })
     }
 
+    /// Transforms the grid on `spec` that is 1.0 in the cells at the sorted,
+    /// distinct linear indices `ones` and 0.0 elsewhere (see
+    /// [`crate::voxel::occupied_cells`]), without building the dense grid.
+    /// Errors: invalid spec, indices unsorted, repeated or out of range,
+    /// insufficient memory.
+    pub fn from_ones(spec: VoxelGridSpec, ones: &[usize]) -> Result<Self> {
+        spec.validate()?;
+        let plan = Fft3Plan::cached(spec.shape)?;
+        let spectrum = plan.forward_ones(ones)?;
+        Ok(Self {
+            spec,
+            spectrum,
+            plan,
+        })
+    }
+
     /// The spec of the transformed grid.
     pub fn spec(&self) -> &VoxelGridSpec {
         &self.spec

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use crate::error::{Result, SpectralError};
 use crate::euler::Matrix3;
 use crate::phase_correlation::{phase_correlate_peaks, ShiftBounds, VoxelSpectrum};
-use crate::voxel::{voxelize, VoxelGridSpec};
+use crate::voxel::{occupied_cells, voxelize, VoxelGridSpec};
 
 /// A model's centroid may lie this many model radii outside the scene's
 /// bounding box: a partly scanned object's centroid can lie past its scanned
@@ -139,7 +139,9 @@ impl TranslationSearch {
                     .iter()
                     .map(|p| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]])
                     .collect();
-                let model = VoxelSpectrum::<f32>::new(&voxelize(&placed, &spec)?)?;
+                // A few hundred occupied cells of a scene-sized grid.
+                let model =
+                    VoxelSpectrum::<f32>::from_ones(spec, &occupied_cells(&placed, &spec)?)?;
                 let found = phase_correlate_peaks(
                     &self.scene,
                     &model,

@@ -244,9 +244,46 @@ pub fn voxelize(points: &[[f64; 3]], spec: &VoxelGridSpec) -> Result<VoxelGrid> 
     })
 }
 
+/// The cells of `spec` that [`voxelize`] would set to 1.0, as sorted,
+/// distinct linear indices (what [`crate::fft3::Fft3Plan::forward_ones`]
+/// transforms); points outside the grid are dropped.
+/// Errors: as [`voxelize`].
+pub fn occupied_cells(points: &[[f64; 3]], spec: &VoxelGridSpec) -> Result<Vec<usize>> {
+    spec.validate()?;
+    check_points(points)?;
+    let mut cells: Vec<usize> = points
+        .iter()
+        .filter_map(|&p| spec.cell_of(p).map(|c| spec.linear_index(c)))
+        .collect();
+    cells.sort_unstable();
+    cells.dedup();
+    Ok(cells)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn occupied_cells_are_the_ones_of_the_voxel_grid() {
+        let spec = VoxelGridSpec::new([-0.1, 0.0, 0.2], 0.01, [7, 5, 6]).unwrap();
+        let points: Vec<[f64; 3]> = (0..300)
+            .map(|i| {
+                let t = i as f64 * 0.37;
+                [
+                    -0.12 + 0.09 * t.sin().abs(),
+                    0.055 * t.cos().abs(),
+                    0.2 + 0.07 * (0.3 * t).sin().abs(),
+                ]
+            })
+            .collect();
+        let grid = voxelize(&points, &spec).unwrap();
+        assert!(grid.dropped > 0);
+        let ones: Vec<usize> = (0..spec.len()).filter(|&i| grid.values[i] == 1.0).collect();
+        assert!(ones.len() > 10);
+        assert_eq!(occupied_cells(&points, &spec).unwrap(), ones);
+        assert!(occupied_cells(&[[f64::NAN; 3]], &spec).is_err());
+    }
 
     #[test]
     fn points_land_in_their_cells() {
