@@ -144,14 +144,10 @@ pub fn phase_correlate_peaks<T: FftFloat>(
 ) -> Result<Vec<TranslationPeak>> {
     check_compatible(&scene.spec, &model.spec)?;
     let mut delta = correlation_surface(&scene.plan, &scene.spectrum, &model.spectrum)?;
-    let peaks = translation_peaks(
-        &mut delta,
-        scene.spec.shape,
-        scene.spec.resolution,
-        count,
-        min_separation,
-        within,
-    );
+    // Finite by construction (the inverse of bins of modulus 1 or 0): no
+    // scan of the whole surface for NaN.
+    let spec = VoxelGridSpec::new([0.0; 3], scene.spec.resolution, scene.spec.shape)?;
+    let peaks = peaks_of_surface(&mut delta, &spec, count, min_separation, within);
     scene.plan.recycle_real(delta);
     peaks
 }
@@ -322,6 +318,18 @@ pub fn translation_peaks<T: FftFloat>(
 ) -> Result<Vec<TranslationPeak>> {
     let spec = VoxelGridSpec::new([0.0; 3], resolution, shape)?;
     check_surface(delta, &spec)?;
+    peaks_of_surface(delta, &spec, count, min_separation, within)
+}
+
+/// [`translation_peaks`] of a surface of `spec.len()` finite values.
+fn peaks_of_surface<T: FftFloat>(
+    delta: &mut [T],
+    spec: &VoxelGridSpec,
+    count: usize,
+    min_separation: usize,
+    within: Option<&ShiftBounds>,
+) -> Result<Vec<TranslationPeak>> {
+    let shape = spec.shape;
     let allowed: [Vec<usize>; 3] = std::array::from_fn(|axis| {
         let n = shape[axis];
         (0..n)
@@ -345,20 +353,25 @@ pub fn translation_peaks<T: FftFloat>(
         });
     }
     let [_, ny, nz] = shape;
+    let z_runs = runs(&allowed[2]);
     let mut peaks: Vec<TranslationPeak> = Vec::with_capacity(count);
     while peaks.len() < count {
         if let Some(last) = peaks.last() {
-            clear_around(delta, &spec, last.index, min_separation);
+            clear_around(delta, spec, last.index, min_separation);
         }
         // Serial: this runs inside the per-candidate parallel loop. Largest
-        // value, first index on ties (so the result is deterministic).
+        // value, first index on ties (so the result is deterministic): cells
+        // are visited in increasing index order and only a larger value wins.
         let mut best = (0, T::neg_infinity());
         for &x in &allowed[0] {
             for &y in &allowed[1] {
                 let row = (x * ny + y) * nz;
-                for &z in &allowed[2] {
-                    if delta[row + z] > best.1 {
-                        best = (row + z, delta[row + z]);
+                for z in &z_runs {
+                    let cells = &delta[row + z.start..row + z.end];
+                    let largest = largest_value(cells);
+                    if largest > best.1 {
+                        let at = cells.iter().position(|&v| v == largest).unwrap_or(0);
+                        best = (row + z.start + at, largest);
                     }
                 }
             }
@@ -366,9 +379,38 @@ pub fn translation_peaks<T: FftFloat>(
         if !best.1.is_finite() {
             break;
         }
-        peaks.push(refined_peak(delta, &spec, best.0, best.1.widen()));
+        peaks.push(refined_peak(delta, spec, best.0, best.1.widen()));
     }
     Ok(peaks)
+}
+
+/// Increasing indices as runs of consecutive ones.
+fn runs(indices: &[usize]) -> Vec<std::ops::Range<usize>> {
+    let mut out: Vec<std::ops::Range<usize>> = Vec::new();
+    for &i in indices {
+        match out.last_mut() {
+            Some(run) if run.end == i => run.end += 1,
+            _ => out.push(i..i + 1),
+        }
+    }
+    out
+}
+
+/// The largest value of `values` (-inf when empty), in lanes the compiler
+/// turns into SIMD maxima: the peak search reads every cell of the surface.
+fn largest_value<T: FftFloat>(values: &[T]) -> T {
+    const LANES: usize = 8;
+    let mut lanes = [T::neg_infinity(); LANES];
+    let chunks = values.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for (m, &v) in lanes.iter_mut().zip(chunk) {
+            *m = if v > *m { v } else { *m };
+        }
+    }
+    rest.iter()
+        .chain(&lanes)
+        .fold(T::neg_infinity(), |m, &v| if v > m { v } else { m })
 }
 
 /// Sets the cells within `radius` (cyclic, per axis) of `centre` to -inf.
@@ -466,6 +508,40 @@ mod tests {
         assert_eq!(peaks[1].delta_max, 0.7);
         assert_eq!(peaks[1].shift_voxels, [-2.0, -3.0, 0.0]);
         assert!(peaks[2].delta_max <= 0.7);
+    }
+
+    #[test]
+    fn the_peak_search_finds_the_first_largest_cell_within_wrapped_bounds() {
+        // Rows of 13 (not a multiple of the SIMD lanes), values on a coarse
+        // lattice so that ties are common, bounds that wrap past zero.
+        let shape = [5, 4, 13];
+        let spec = VoxelGridSpec::new([0.0; 3], 1.0, shape).unwrap();
+        let bounds = [(-2, 1), (-1, 1), (-4, 3)];
+        let signed = |s: usize, n: usize| {
+            if 2 * s >= n {
+                s as i64 - n as i64
+            } else {
+                s as i64
+            }
+        };
+        for seed in 0..20u64 {
+            let delta: Vec<f32> = (0..spec.len() as u64)
+                .map(|i| ((i * 2654435761 + seed * 40503) % 7) as f32 / 7.0)
+                .collect();
+            let mut best = (usize::MAX, f32::NEG_INFINITY);
+            for (i, &v) in delta.iter().enumerate() {
+                let cell = [i / 52, (i / 13) % 4, i % 13];
+                let inside = (0..3)
+                    .all(|a| (bounds[a].0..=bounds[a].1).contains(&signed(cell[a], shape[a])));
+                if inside && v > best.1 {
+                    best = (i, v);
+                }
+            }
+            let mut surface = delta.clone();
+            let peak = translation_peaks(&mut surface, shape, 1.0, 1, 1, Some(&bounds)).unwrap()[0];
+            assert_eq!(spec.linear_index(peak.index), best.0, "seed {seed}");
+            assert_eq!(peak.delta_max, f64::from(best.1));
+        }
     }
 
     #[test]
