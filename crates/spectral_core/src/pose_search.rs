@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use crate::error::{Result, SpectralError};
 use crate::euler::Matrix3;
 use crate::phase_correlation::{phase_correlate_peaks, ShiftBounds, VoxelSpectrum};
-use crate::voxel::{occupied_cells, voxelize, VoxelGridSpec};
+use crate::voxel::{occupied_cells, VoxelGridSpec};
 
 /// A model's centroid may lie this many model radii outside the scene's
 /// bounding box: a partly scanned object's centroid can lie past its scanned
@@ -70,7 +70,7 @@ impl TranslationSearch {
             box_spec.shape.map(|n| n.max(least)),
         )?
         .fft_friendly()?;
-        let scene = VoxelSpectrum::new(&voxelize(scene_points, &spec)?)?;
+        let scene = VoxelSpectrum::from_ones(spec, &occupied_cells(scene_points, &spec)?)?;
         let (lo, hi) = bounding_box(scene_points);
         let bounds = std::array::from_fn(|a| {
             let centre = spec.origin[a] + 0.5 * resolution * spec.shape[a] as f64;
