@@ -35,7 +35,7 @@ pub const MIN_REGION_POINTS: usize = 60;
 /// How to cut and search the regions.
 #[derive(Debug, Clone, Copy)]
 pub struct RegionOptions {
-    /// Bounding radius of the model about its centroid (metres).
+    /// Bounding radius of the model about the centre of its bounding box (metres).
     pub radius: f64,
     /// Voxel edge of the translation search (metres).
     pub search_voxel: f64,

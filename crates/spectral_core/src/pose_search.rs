@@ -13,13 +13,13 @@ use crate::euler::Matrix3;
 use crate::phase_correlation::{phase_correlate_peaks, ShiftBounds, VoxelSpectrum};
 use crate::voxel::{occupied_cells, VoxelGridSpec};
 
-/// A model's centroid may lie this many model radii outside the scene's
-/// bounding box: a partly scanned object's centroid can lie past its scanned
-/// points (the far side of an object at the edge of the heap). Half a radius
+/// A model's centre (of its bounding box) may lie this many model radii
+/// outside the scene's bounding box: a partly scanned object's centre can lie
+/// past its scanned points (the far side of an object at the edge of the heap). Half a radius
 /// made the grid smaller and the search faster, but lost one-view scans
 /// (benches/pose_accuracy.py, 10 heaps per set, one view: 68.9% found
 /// against 73.1%, absent objects 85% against 95%).
-pub const CENTROID_OUTSIDE: f64 = 1.0;
+pub const CENTRE_OUTSIDE: f64 = 1.0;
 
 /// The scene's grid and spectrum, ready for many rotated models. The
 /// transforms run in f32: a search needs the peak's place and height, which
@@ -29,7 +29,7 @@ pub const CENTROID_OUTSIDE: f64 = 1.0;
 pub struct TranslationSearch {
     scene: VoxelSpectrum<f32>,
     spec: VoxelGridSpec,
-    /// The shifts that put the model's centroid within reach of the scene.
+    /// The shifts that put the model's centre within reach of the scene.
     bounds: ShiftBounds,
 }
 
@@ -46,8 +46,8 @@ pub struct PlacedCandidate {
 
 impl TranslationSearch {
     /// Grids the scene at `resolution` metres for a model of bounding radius
-    /// `model_radius` (metres, about its centroid). Only placements whose
-    /// centroid lies within [`CENTROID_OUTSIDE`] radii of the scene's bounding
+    /// `model_radius` (metres, about the centre of its bounding box). Only
+    /// placements whose centre lies within [`CENTRE_OUTSIDE`] radii of the scene's bounding
     /// box are searched. The FFT makes the correlation cyclic; for those
     /// placements no wrapped part of the model reaches the scene when the grid
     /// spans the box plus the radius plus that reach, half of it on each side.
@@ -59,7 +59,7 @@ impl TranslationSearch {
                 got: model_radius.to_string(),
             });
         }
-        let outside = CENTROID_OUTSIDE * model_radius;
+        let outside = CENTRE_OUTSIDE * model_radius;
         let padding = ((model_radius + outside) / (2.0 * resolution)).ceil() as usize + 1;
         let box_spec = VoxelGridSpec::covering(scene_points, resolution, padding)?;
         // The model itself must fit the grid, however small the scene.
@@ -128,13 +128,19 @@ impl TranslationSearch {
         // The rotated model is centred on the grid: shifts then stay within +-n/2.
         let grid_centre: [f64; 3] =
             std::array::from_fn(|a| spec.origin[a] + 0.5 * spec.resolution * spec.shape[a] as f64);
+        // The centre of the model's bounding box: a model's bounding radius
+        // about it is at most half the box's diagonal, whereas the centroid of
+        // a screwdriver sits near its handle, 0.15 m from the tip of a 0.215 m
+        // model (and the grid's padding grows with that radius).
+        let (lo, hi) = bounding_box(model_points);
+        let centre: [f64; 3] = std::array::from_fn(|a| 0.5 * (lo[a] + hi[a]));
         let per_rotation = rotations
             .par_iter()
             .enumerate()
             .map(|(rotation_index, r)| {
                 let rotated: Vec<[f64; 3]> = model_points.iter().map(|p| rotate(r, p)).collect();
-                let centroid = centroid(&rotated);
-                let offset: [f64; 3] = std::array::from_fn(|a| grid_centre[a] - centroid[a]);
+                let turned = rotate(r, &centre);
+                let offset: [f64; 3] = std::array::from_fn(|a| grid_centre[a] - turned[a]);
                 let placed: Vec<[f64; 3]> = rotated
                     .iter()
                     .map(|p| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]])
@@ -179,14 +185,14 @@ fn bounding_box(points: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
     )
 }
 
-fn centroid(points: &[[f64; 3]]) -> [f64; 3] {
-    let n = points.len() as f64;
-    std::array::from_fn(|a| points.iter().map(|p| p[a]).sum::<f64>() / n)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn centroid(points: &[[f64; 3]]) -> [f64; 3] {
+        let n = points.len() as f64;
+        std::array::from_fn(|a| points.iter().map(|p| p[a]).sum::<f64>() / n)
+    }
     use crate::euler::zyz_to_matrix;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -248,12 +254,10 @@ mod tests {
             .map(|p| [p[0] + t_true[0], p[1] + t_true[1], p[2] + t_true[2]])
             .collect();
         assert!(centroid(&model)[2] < cut && lo[2] < cut);
+        let c: [f64; 3] = std::array::from_fn(|a| 0.5 * (lo[a] + hi[a]));
         let radius = model
             .iter()
-            .map(|p| {
-                let c = centroid(&model);
-                (0..3).map(|a| (p[a] - c[a]).powi(2)).sum::<f64>().sqrt()
-            })
+            .map(|p| (0..3).map(|a| (p[a] - c[a]).powi(2)).sum::<f64>().sqrt())
             .fold(0.0, f64::max);
         let search = TranslationSearch::new(&scene, 0.004, radius).unwrap();
         let identity = zyz_to_matrix(0.0, 0.0, 0.0);

@@ -298,7 +298,9 @@ class PoseEstimator:
         self._coarse_points, self._coarse_normals = coarse_points, coarse_normals
         self._surface = _core.ModelSurface(model.points, model.normals)
         self._search_surface = _core.ModelSurface(search_points, search_normals)
-        centre = model.points.mean(axis=0)
+        # About the centre of the model's bounding box, where the translation
+        # search centres the model (a rod's centroid can lie far off its middle).
+        centre = 0.5 * (model.points.min(axis=0) + model.points.max(axis=0))
         self.radius = float(np.linalg.norm(model.points - centre, axis=1).max())
 
     def estimate(
