@@ -146,6 +146,22 @@ def test_pruned_raw_ranking_begins_as_the_full_one(objects, heap_scan) -> None: 
         np.testing.assert_array_equal(first[:needed], every[:needed])
 
 
+def test_rod_variants_batched_are_those_tested_at_once(objects, heap_scan, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    heap, scan = heap_scan
+    estimator = st.PoseEstimator(reference_cloud(objects["phillips_screwdriver"], 20000, seed=0))
+    views = viewpoints_of(scan.T_world_cameras)
+    raw = estimator.estimate(scan.cloud, viewpoints=views, keep_raw=True).raw
+    assert raw is not None
+    index = _core.SceneIndex(scan.cloud.points, scan.cloud.normals)
+    maps = _core.DepthMaps(
+        scan.cloud.points, views, 0.002, estimator._tan_half_fov, estimator.stereo_baseline
+    )
+    poses = raw.poses[raw.ranking[:40]]
+    batched = estimator._rod_variants(index, maps, poses)
+    monkeypatch.setattr(st.pose.estimator, "ROD_VARIANT_BATCH", 10_000)
+    np.testing.assert_array_equal(batched, estimator._rod_variants(index, maps, poses))
+
+
 def test_a_pose_that_explains_the_scan_but_fits_it_loosely_is_not_found(objects) -> None:  # type: ignore[no-untyped-def]
     # The mug alone: its right pose fits the sampled surface to a fraction of
     # a millimetre. Asked for a tighter fit than any scan gives, the estimator

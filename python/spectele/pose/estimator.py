@@ -103,6 +103,9 @@ QUICK_OVERHANG_WEIGHT = 10.0
 #: Raw poses given the quick overhang test together, down their rank order
 #: before it (see PoseEstimator._rank_raw).
 RAW_RANKING_BATCH = 32
+#: Variants of each rod-like raw pose given the quick overhang test together
+#: (see PoseEstimator._rod_variants).
+ROD_VARIANT_BATCH = 4
 #: Of the candidates refined, this many are the best by quick fitness alone.
 QUICK_ONLY_REFINEMENTS = 2
 #: ICP iterations on every refined candidate (coarse model points), and on the
@@ -396,16 +399,7 @@ class PoseEstimator:
             pixel = depth_map_pixel(scene.points, around, self.voxel_size)
             quick_maps = _core.DepthMaps(scene.points, around, pixel, self._tan_half_fov, 0.0)
         coarse_index = _core.SceneIndex(coarse_scene, coarse_normals)
-        sv = self.search_voxel
-        quick, _ = coarse_index.scores(
-            self._search_points,
-            self._search_normals,
-            placed,
-            quick_maps,
-            sv,
-            QUICK_NORMAL_COS,
-            2.0 * sv,
-        )
+        quick = self._quick_score(coarse_index, quick_maps, placed)
         # The refined are the first of by_both, with the best by fitness alone
         # among them: at most `refine` of by_both are needed.
         by_both = self._rank_raw(
@@ -541,8 +535,26 @@ class PoseEstimator:
             variants.append(moved)
         every = np.concatenate(variants, axis=1)
         count, per_pose = every.shape[:2]
-        quick, overhang_factor = self._quick_fitness(coarse_index, maps, every.reshape(-1, 4, 4))
-        best = np.argmax((quick * overhang_factor).reshape(count, per_pose), axis=1)
+        quick = self._quick_score(coarse_index, maps, every.reshape(-1, 4, 4))
+        quick = quick.reshape(count, per_pose)
+        # As in _rank_raw, the overhang factor only lowers a variant's value:
+        # each pose's variants are tested down their quick order, a few at a
+        # time, until the best value beats every variant not yet tested.
+        by_quick = np.argsort(-quick, axis=1, kind="stable")
+        value = np.full((count, per_pose), -np.inf)
+        rows = np.arange(count)
+        tested = 0
+        while len(rows) and tested < per_pose:
+            cols = by_quick[rows, tested : tested + ROD_VARIANT_BATCH]
+            picked = every[rows[:, None], cols]
+            factor = self._quick_factor(coarse_index, picked.reshape(-1, 4, 4))
+            value[rows[:, None], cols] = quick[rows[:, None], cols] * factor.reshape(cols.shape)
+            tested += cols.shape[1]
+            if tested < per_pose:
+                untested = quick[rows, by_quick[rows, tested]]
+                rows = rows[value[rows].max(axis=1) <= untested]
+        # Ties go to the first variant, as np.argmax over all of them would.
+        best = np.argmax(value, axis=1)
         chosen: FloatArray = every[np.arange(count), best]
         return chosen
 
@@ -591,8 +603,7 @@ class PoseEstimator:
         tested = 0
         while tested < len(T):
             chunk = by_bound[tested : tested + batch]
-            factor = np.exp(-QUICK_OVERHANG_WEIGHT * self._quick_overhang(coarse_index, T[chunk]))
-            value[chunk] = unpenalised[chunk] * factor
+            value[chunk] = unpenalised[chunk] * self._quick_factor(coarse_index, T[chunk])
             tested += len(chunk)
             if needed <= tested < len(T):
                 best = np.sort(value[by_bound[:tested]])[::-1]
@@ -605,17 +616,21 @@ class PoseEstimator:
         )
         return ranked
 
-    def _quick_fitness(
+    def _quick_score(
         self, coarse_index: _core.SceneIndex, maps: _core.DepthMaps, T: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """The quick score of raw poses (K, 4, 4), model and scene at the search
-        resolution, and the factor (K,) by which their overhang lowers it."""
+    ) -> FloatArray:
+        """The quick fitness of raw poses (K, 4, 4): their score with model and
+        scene at the search resolution."""
         sv = self.search_voxel
         quick, _ = coarse_index.scores(
             self._search_points, self._search_normals, T, maps, sv, QUICK_NORMAL_COS, 2.0 * sv
         )
+        return quick
+
+    def _quick_factor(self, coarse_index: _core.SceneIndex, T: FloatArray) -> FloatArray:
+        """The factor (K,) by which the overhang of raw poses lowers their rank."""
         factor: FloatArray = np.exp(-QUICK_OVERHANG_WEIGHT * self._quick_overhang(coarse_index, T))
-        return quick, factor
+        return factor
 
     def _quick_overhang(self, coarse_index: _core.SceneIndex, T: FloatArray) -> FloatArray:
         """Overhanging per explained scene point of raw poses (a search voxel
