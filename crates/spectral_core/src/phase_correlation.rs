@@ -66,13 +66,7 @@ impl<T: FftFloat> VoxelSpectrum<T> {
                 got: format!("{} values", values.len()),
             });
         }
-        let plan = Fft3Plan::cached(spec.shape)?;
-        let spectrum = plan.forward(values)?;
-        Ok(Self {
-            spec,
-            spectrum,
-            plan,
-        })
+        Self::transformed(spec, |plan| plan.forward(values))
     }
 
     /// Transforms the grid on `spec` that is 1.0 in the cells at the sorted,
@@ -82,8 +76,16 @@ impl<T: FftFloat> VoxelSpectrum<T> {
     /// insufficient memory.
     pub fn from_ones(spec: VoxelGridSpec, ones: &[usize]) -> Result<Self> {
         spec.validate()?;
+        Self::transformed(spec, |plan| plan.forward_ones(ones))
+    }
+
+    /// The spectrum `transform` makes with the shared plan of `spec`'s shape.
+    fn transformed(
+        spec: VoxelGridSpec,
+        transform: impl FnOnce(&Fft3Plan<T>) -> Result<Spectrum3<T>>,
+    ) -> Result<Self> {
         let plan = Fft3Plan::cached(spec.shape)?;
-        let spectrum = plan.forward_ones(ones)?;
+        let spectrum = transform(&plan)?;
         Ok(Self {
             spec,
             spectrum,
@@ -146,8 +148,7 @@ pub fn phase_correlate_peaks<T: FftFloat>(
     let mut delta = correlation_surface(&scene.plan, &scene.spectrum, &model.spectrum)?;
     // Finite by construction (the inverse of bins of modulus 1 or 0): no
     // scan of the whole surface for NaN.
-    let spec = VoxelGridSpec::new([0.0; 3], scene.spec.resolution, scene.spec.shape)?;
-    let peaks = peaks_of_surface(&mut delta, &spec, count, min_separation, within);
+    let peaks = peaks_of_surface(&mut delta, &scene.spec, count, min_separation, within);
     scene.plan.recycle_real(delta);
     peaks
 }
@@ -321,7 +322,8 @@ pub fn translation_peaks<T: FftFloat>(
     peaks_of_surface(delta, &spec, count, min_separation, within)
 }
 
-/// [`translation_peaks`] of a surface of `spec.len()` finite values.
+/// [`translation_peaks`] of a surface of `spec.len()` finite values (the
+/// spec's origin plays no part: shifts are relative).
 fn peaks_of_surface<T: FftFloat>(
     delta: &mut [T],
     spec: &VoxelGridSpec,

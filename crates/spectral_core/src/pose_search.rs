@@ -138,12 +138,14 @@ impl TranslationSearch {
             .par_iter()
             .enumerate()
             .map(|(rotation_index, r)| {
-                let rotated: Vec<[f64; 3]> = model_points.iter().map(|p| rotate(r, p)).collect();
                 let turned = rotate(r, &centre);
                 let offset: [f64; 3] = std::array::from_fn(|a| grid_centre[a] - turned[a]);
-                let placed: Vec<[f64; 3]> = rotated
+                let placed: Vec<[f64; 3]> = model_points
                     .iter()
-                    .map(|p| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]])
+                    .map(|p| {
+                        let q = rotate(r, p);
+                        [q[0] + offset[0], q[1] + offset[1], q[2] + offset[2]]
+                    })
                     .collect();
                 // A few hundred occupied cells of a scene-sized grid.
                 let model =
@@ -188,14 +190,14 @@ fn bounding_box(points: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::euler::zyz_to_matrix;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     fn centroid(points: &[[f64; 3]]) -> [f64; 3] {
         let n = points.len() as f64;
         std::array::from_fn(|a| points.iter().map(|p| p[a]).sum::<f64>() / n)
     }
-    use crate::euler::zyz_to_matrix;
-    use rand::{Rng, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
 
     /// Points on the surface of an L-shaped pair of boxes (no symmetry).
     fn l_shape(count: usize, seed: u64) -> Vec<[f64; 3]> {
