@@ -44,9 +44,24 @@ impl Context<'_> {
             lo: [x - hw, y0, z - hl],
             hi: [x + hw, y1, z + hl],
         };
+        // The contact patches: what lies within the tolerance of each pad.
+        // Force passes between the patches where they face each other most
+        // directly: the point of each nearest (across the closing axis) to the other.
+        let depth = self.options.contact_tolerance;
+        let [patch0, patch1] = patches;
         let (e0, _) = grid
             .extreme_y(&column(sb.p[1], y + reach), true)
             .ok_or(Settle::NoContact)?;
+        grid.points_in_box(&column(e0[1] - depth, e0[1]), patch0);
+        let n0 = self.patch_normal(patch0, axes).ok_or(Settle::Patch)?;
+        // The closing axis must lie in each patch's friction cone (a part of
+        // the force-closure test below): most seeds fail here, so before the
+        // second pad's contact is even looked for. Which test a seed fails
+        // first changes only the counts of `PlanStats::unsettled`.
+        let closing = [0.0, 1.0, 0.0];
+        if !self.cone.contains(n0, closing) {
+            return Err(Settle::ForceClosure);
+        }
         let (e1, _) = grid
             .extreme_y(&column(y - reach, sa.p[1]), false)
             .ok_or(Settle::NoContact)?;
@@ -54,20 +69,6 @@ impl Context<'_> {
         let (w_lo, w_hi) = self.width_range;
         if width < w_lo || width > w_hi {
             return Err(Settle::Width);
-        }
-        // The contact patches: what lies within the tolerance of each pad.
-        // Force passes between the patches where they face each other most
-        // directly: the point of each nearest (across the closing axis) to the other.
-        let depth = self.options.contact_tolerance;
-        let [patch0, patch1] = patches;
-        grid.points_in_box(&column(e0[1] - depth, e0[1]), patch0);
-        let n0 = self.patch_normal(patch0, axes).ok_or(Settle::Patch)?;
-        // The closing axis must lie in each patch's friction cone (a part of
-        // the force-closure test below): most seeds fail here, before the
-        // second patch is gathered.
-        let closing = [0.0, 1.0, 0.0];
-        if !self.cone.contains(n0, closing) {
-            return Err(Settle::ForceClosure);
         }
         grid.points_in_box(&column(e1[1], e1[1] + depth), patch1);
         let n1 = self.patch_normal(patch1, axes).ok_or(Settle::Patch)?;
