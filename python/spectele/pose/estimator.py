@@ -49,12 +49,14 @@ FloatArray = NDArray[np.float64]
 IndexArray = NDArray[np.intp]
 
 #: A pose scoring at least this is taken as the object being present. Chosen on
-#: simulated heaps with benches/pose_accuracy.py (20 heaps of 6 per object set):
-#: right poses score 0.9-1.0 mostly, but 0.68-0.8 for the YCB bowl and mug (the
-#: stereo camera leaves their insides half unseen); with the overhang test and
-#: DEFAULT_MAX_RMSE, the best pose of an absent object stays below it but for
-#: four in forty (a mustard bottle laid on a bleach bottle, among them).
-DEFAULT_PRESENCE_THRESHOLD = 0.7
+#: simulated heaps with benches/pose_accuracy.py (seeds 0-39, 6 objects per heap,
+#: both object sets: 479 present and 80 absent objects): the lowest right pose
+#: scored 0.744 (the stereo camera leaves the insides of the YCB bowl and mug
+#: half unseen), while the best poses of absent objects, with the overhang test
+#: and DEFAULT_MAX_RMSE, reached 0.72-0.92 in nine of the eighty (a mustard
+#: bottle laid on a bleach bottle among them). At 0.70 those nine were taken as
+#: present; at 0.74 six are, with no right pose lost.
+DEFAULT_PRESENCE_THRESHOLD = 0.74
 #: A right pose fits the scan to its noise; a pose pressed onto another
 #: object's surface that still explains what it shows (a bottle laid on a
 #: bigger bottle) leaves a larger residual. On the simulated heaps of
