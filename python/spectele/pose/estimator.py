@@ -51,11 +51,11 @@ IndexArray = NDArray[np.intp]
 #: A pose scoring at least this is taken as the object being present. Chosen on
 #: simulated heaps with benches/pose_accuracy.py (seeds 0-39, 6 objects per heap,
 #: both object sets: 479 present and 80 absent objects): the lowest right pose
-#: scored 0.744 (the stereo camera leaves the insides of the YCB bowl and mug
-#: half unseen), while the best poses of absent objects, with the overhang test
-#: and DEFAULT_MAX_RMSE, reached 0.72-0.92 in nine of the eighty (a mustard
-#: bottle laid on a bleach bottle among them). At 0.70 those nine were taken as
-#: present; at 0.74 six are, with no right pose lost.
+#: scored 0.744, a YCB bowl (five of the six lowest are bowls: the stereo
+#: camera leaves a bowl's inside half unseen), while the best poses of absent
+#: objects, with the overhang test and DEFAULT_MAX_RMSE, reached 0.72-0.92 in
+#: nine of the eighty (a mustard bottle laid on a bleach bottle among them). At
+#: 0.70 those nine were taken as present; at 0.74 six are, with no right pose lost.
 DEFAULT_PRESENCE_THRESHOLD = 0.74
 #: A right pose fits the scan to its noise; a pose pressed onto another
 #: object's surface that still explains what it shows (a bottle laid on a

@@ -55,9 +55,9 @@ impl Context<'_> {
         grid.points_in_box(&column(e0[1] - depth, e0[1]), patch0);
         let n0 = self.patch_normal(patch0, axes).ok_or(Settle::Patch)?;
         // The closing axis must lie in each patch's friction cone (a part of
-        // the force-closure test below): most seeds fail here, so before the
-        // second pad's contact is even looked for. Which test a seed fails
-        // first changes only the counts of `PlanStats::unsettled`.
+        // the force-closure test below). Most seeds fail here, so the test
+        // comes before the second pad's contact is looked for; the order
+        // changes only which count of `PlanStats::unsettled` a seed adds to.
         let closing = [0.0, 1.0, 0.0];
         if !self.cone.contains(n0, closing) {
             return Err(Settle::ForceClosure);
