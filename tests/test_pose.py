@@ -146,6 +146,42 @@ def test_pruned_raw_ranking_begins_as_the_full_one(objects, heap_scan) -> None: 
         np.testing.assert_array_equal(first[:needed], every[:needed])
 
 
+def test_a_second_look_down_the_raw_ranking_finds_what_the_first_missed(
+    objects, heap_scan, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    # The first refinement is handed the worst raw poses (its ranking turned
+    # upside down, no pose by fitness alone); the second look goes down the
+    # true ranking and must find the object, where without it nothing is found.
+    heap, scan = heap_scan
+    name = heap.names[0]
+    model = reference_cloud(objects[name], 20000, seed=0)
+    estimator = st.PoseEstimator(model)
+    views = viewpoints_of(scan.T_world_cameras)
+    true_ranking = estimator._rank_raw
+    asked: list[int] = []
+
+    def worst_first(index, T, unpenalised, needed):  # type: ignore[no-untyped-def]
+        asked.append(needed)
+        ranking = true_ranking(index, T, unpenalised, len(T))
+        return ranking[::-1].copy() if len(asked) == 1 else ranking
+
+    monkeypatch.setattr(estimator, "_rank_raw", worst_first)
+    monkeypatch.setattr(st.pose.estimator, "QUICK_ONLY_REFINEMENTS", 0)
+    result = estimator.estimate(scan.cloud, viewpoints=views, keep_raw=True)
+    assert len(asked) == 2
+    assert result.found
+    assert add_s(model, result.best.T_scene_model, heap.poses()[name]) < 0.1 * diameter(
+        objects[name]
+    )
+    assert result.raw is not None
+    second = st.pose.estimator.SECOND_LOOK
+    assert len(set(result.raw.refined.tolist())) == estimator.refine + second
+
+    asked.clear()
+    monkeypatch.setattr(st.pose.estimator, "SECOND_LOOK", 0)
+    assert not estimator.estimate(scan.cloud, viewpoints=views).found
+
+
 def test_rod_variants_batched_are_those_tested_at_once(objects, heap_scan, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     heap, scan = heap_scan
     estimator = st.PoseEstimator(reference_cloud(objects["phillips_screwdriver"], 20000, seed=0))

@@ -27,6 +27,9 @@ paper's section "Object 3D pose estimation"), refined and scored.
    point-to-plane ICP cannot see: the poses that would be found and best but
    for it are moved as far as the overhanging surface says; the moved pose,
    or the moved pose refined again, is kept if it then scores better.
+6. Where no refined pose says the object is there, the next raw poses down
+   the ranking are refined too, and their best is taken if it scores well
+   above the presence threshold.
 """
 
 from __future__ import annotations
@@ -147,6 +150,14 @@ MIN_EXPLAINED_SHARE = 0.05
 #: its face to count as continued by overhanging scene surface: a thin shaft
 #: or a rim has no face a neighbour flush with it could continue.
 FACE_DEPTH = 0.008
+#: Raw poses refined in a second look when the first refinement finds no pose
+#: that says the object is there (see PoseEstimator._second_look), and how much
+#: more than the presence threshold its best pose must score to be taken. On
+#: the simulated heaps of benches/pose_accuracy.py (seeds 0-19) the second look
+#: found two right poses scoring 0.87 and 0.997, and gave four absent objects
+#: wrong poses scoring 0.75-0.84.
+SECOND_LOOK = 32
+SECOND_LOOK_MARGIN = 0.11
 
 
 @dataclass(frozen=True)
@@ -413,9 +424,6 @@ class PoseEstimator:
         keep = max(self.refine - QUICK_ONLY_REFINEMENTS, 1)
         order = list(dict.fromkeys([*by_both[:keep], *by_fitness, *by_both[keep:]]))
         order = order[: self.refine]
-        kept_raw = (
-            RawCandidates(placed, by_both, np.asarray(order, dtype=np.intp)) if keep_raw else None
-        )
         raw = placed[order]
         if self._rod is not None:
             raw = self._rod_variants(coarse_index, quick_maps, raw)
@@ -423,6 +431,89 @@ class PoseEstimator:
 
         start = time.perf_counter()
         index = _core.SceneIndex(scene.points, scene.normals)
+        candidates = self._refine(index, maps, raw, np.asarray(order), deltas)
+        looked: list[int] = []
+        if not self._found(candidates[0]):
+            second, looked = self._second_look(
+                (coarse_index, quick_maps),
+                (index, maps),
+                placed,
+                quick * quick * deltas,
+                deltas,
+                order,
+            )
+            # Lower in the raw ranking, a pose is less likely right a priori,
+            # so it must explain more of what the cameras saw.
+            if (
+                second
+                and self._found(second[0])
+                and second[0].score >= self.presence_threshold + SECOND_LOOK_MARGIN
+            ):
+                candidates = sorted(candidates + second, key=self._rank, reverse=True)
+        seconds["refinement"] = time.perf_counter() - start
+        best = candidates[0]
+        explained = best.score >= self.presence_threshold
+        fits = best.rmse <= self.max_rmse
+        found = explained and fits
+        warning = None
+        if not explained:
+            warning = (
+                f"object not found: the best pose explains {100 * best.score:.0f}% of the "
+                f"model's visible surface (at least {100 * self.presence_threshold:.0f}% needed)"
+            )
+        elif not fits:
+            warning = (
+                f"object not found: the best pose explains {100 * best.score:.0f}% of the "
+                f"model's visible surface, but fits the scan with a residual of "
+                f"{1e3 * best.rmse:.1f} mm (at most {1e3 * self.max_rmse:.1f} mm for a right pose)"
+            )
+        kept_raw = (
+            RawCandidates(placed, by_both, np.asarray([*order, *looked], dtype=np.intp))
+            if keep_raw
+            else None
+        )
+        return PoseResult(
+            candidates[:top_k], found, self.presence_threshold, warning, seconds, kept_raw
+        )
+
+    def _second_look(
+        self,
+        coarse: tuple[_core.SceneIndex, _core.DepthMaps],
+        fine: tuple[_core.SceneIndex, _core.DepthMaps],
+        placed: FloatArray,
+        unpenalised: FloatArray,
+        deltas: FloatArray,
+        refined: list[int],
+    ) -> tuple[list[PoseCandidate], list[int]]:
+        """The next SECOND_LOOK raw poses down the ranking after those
+        ``refined``, refined, best first, with their indices in ``placed``.
+
+        For when the first refinement finds no pose that says the object is
+        there: in clutter the right raw pose can rank a few tens down (on the
+        simulated heaps of benches/pose_accuracy.py, 8th to 35th for most of
+        those missed). Only estimates that find nothing pay for it."""
+        coarse_index, quick_maps = coarse
+        wanted = len(refined) + SECOND_LOOK
+        ranked = self._rank_raw(coarse_index, placed, unpenalised, wanted)
+        done = set(refined)
+        more = [int(i) for i in ranked[:wanted] if i not in done][:SECOND_LOOK]
+        if not more:
+            return [], []
+        raw = placed[more]
+        if self._rod is not None:
+            raw = self._rod_variants(coarse_index, quick_maps, raw)
+        return self._refine(*fine, raw, np.asarray(more), deltas), more
+
+    def _refine(
+        self,
+        index: _core.SceneIndex,
+        maps: _core.DepthMaps,
+        raw: FloatArray,
+        kept: IndexArray,
+        deltas: FloatArray,
+    ) -> list[PoseCandidate]:
+        """The raw poses ``raw`` (K, 4, 4; the ``kept`` of the placed ones,
+        whose ``deltas`` they carry) refined, scored and ranked best first."""
         coarse = self._coarse_points, self._coarse_normals
         fine = self._fine_points, self._fine_normals
         tolerance = 2.0 * self.voxel_size
@@ -436,7 +527,7 @@ class PoseEstimator:
             *coarse, T, maps, LENIENT_FACTOR * EXPLAINED_DISTANCE, NORMAL_COS, tolerance
         )
         ranked = np.argsort(-lenient, kind="stable")
-        T, rmse, kept = T[ranked], rmse[ranked], np.asarray(order)[ranked]
+        T, rmse, kept = T[ranked], rmse[ranked], kept[ranked]
         T[:FINE_REFINEMENTS], rmse[:FINE_REFINEMENTS] = self._icp_seen(
             index, maps, fine, T[:FINE_REFINEMENTS], FINE_ICP_ITERATIONS, 2.0 * self.voxel_size
         )
@@ -494,28 +585,17 @@ class PoseEstimator:
             )
             for i, k in enumerate(kept)
         ]
-        # Poses that fit the scan loosely (or found nothing to pair with) last.
-        candidates.sort(key=lambda c: (c.rmse <= self.max_rmse, c.rank_key), reverse=True)
-        seconds["refinement"] = time.perf_counter() - start
-        best = candidates[0]
-        explained = best.score >= self.presence_threshold
-        fits = best.rmse <= self.max_rmse
-        found = explained and fits
-        warning = None
-        if not explained:
-            warning = (
-                f"object not found: the best pose explains {100 * best.score:.0f}% of the "
-                f"model's visible surface (at least {100 * self.presence_threshold:.0f}% needed)"
-            )
-        elif not fits:
-            warning = (
-                f"object not found: the best pose explains {100 * best.score:.0f}% of the "
-                f"model's visible surface, but fits the scan with a residual of "
-                f"{1e3 * best.rmse:.1f} mm (at most {1e3 * self.max_rmse:.1f} mm for a right pose)"
-            )
-        return PoseResult(
-            candidates[:top_k], found, self.presence_threshold, warning, seconds, kept_raw
-        )
+        candidates.sort(key=self._rank, reverse=True)
+        return candidates
+
+    def _rank(self, candidate: PoseCandidate) -> tuple[bool, float]:
+        """What refined poses sort by: poses that fit the scan loosely (or
+        found nothing to pair with) last, then by their rank key."""
+        return (candidate.rmse <= self.max_rmse, candidate.rank_key)
+
+    def _found(self, candidate: PoseCandidate) -> bool:
+        """Whether a pose says the object is there."""
+        return candidate.score >= self.presence_threshold and candidate.rmse <= self.max_rmse
 
     def _rod_variants(
         self, coarse_index: _core.SceneIndex, maps: _core.DepthMaps, T: FloatArray
