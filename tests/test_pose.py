@@ -146,9 +146,9 @@ def test_pruned_raw_ranking_begins_as_the_full_one(objects, heap_scan) -> None: 
         np.testing.assert_array_equal(first[:needed], every[:needed])
 
 
-def test_a_second_look_down_the_raw_ranking_finds_what_the_first_missed(
+def test_a_second_look_down_the_raw_ranking_finds_what_the_first_missed(  # type: ignore[no-untyped-def]
     objects, heap_scan, monkeypatch
-) -> None:  # type: ignore[no-untyped-def]
+) -> None:
     # The first refinement is handed the worst raw poses (its ranking turned
     # upside down, no pose by fitness alone); the second look goes down the
     # true ranking and must find the object, where without it nothing is found.
