@@ -452,16 +452,14 @@ class PoseEstimator:
                 candidates = sorted(candidates + second, key=self._rank, reverse=True)
         seconds["refinement"] = time.perf_counter() - start
         best = candidates[0]
-        explained = best.score >= self.presence_threshold
-        fits = best.rmse <= self.max_rmse
-        found = explained and fits
+        found = self._found(best)
         warning = None
-        if not explained:
+        if best.score < self.presence_threshold:
             warning = (
                 f"object not found: the best pose explains {100 * best.score:.0f}% of the "
                 f"model's visible surface (at least {100 * self.presence_threshold:.0f}% needed)"
             )
-        elif not fits:
+        elif not found:
             warning = (
                 f"object not found: the best pose explains {100 * best.score:.0f}% of the "
                 f"model's visible surface, but fits the scan with a residual of "
