@@ -29,6 +29,13 @@ picks, for the same object cloud and scene, the first random antipodal pair
 in force closure with a grasp that passes the same collision checks, hidden
 space included (each pair tried from eight approach directions about its
 closing axis).
+
+Beside the heap rows, not part of the target: "heap true scene", each heap
+target planned as if perception were perfect (its model surface at its true
+pose, against the true surfaces of the other objects, nothing unobserved).
+Where the estimated row fails and this one succeeds, perception (the pose,
+the scan's coverage, or the unobserved space kept out of) cost the trial;
+where both fail, the planner or the gripper did.
 """
 
 from __future__ import annotations
@@ -44,7 +51,7 @@ from spectele.acquisition import scan_heap
 from spectele.cell import Heap
 from spectele.cell.scene import Cell
 from spectele.grasp import check_grasp, unobserved_space
-from spectele.objects import default_objects, reference_cloud
+from spectele.objects import ObjectSet, default_objects, reference_cloud
 from spectele.pose import PoseEstimator, viewpoints_of
 
 FINGER_FORCE = 40.0  # N per finger
@@ -260,6 +267,26 @@ def antipodal_baseline(
     return None
 
 
+def true_surfaces(
+    objects: ObjectSet, heap: Heap, target: str
+) -> tuple[st.PointCloud, st.PointCloud]:
+    """The target's model surface at its true pose and the true surfaces of the
+    whole heap, above the table, sampled as the heap targets are planned on."""
+    clouds = {
+        name: reference_cloud(objects[name], 6000, seed=0).transformed(T)
+        for name, T in heap.poses().items()
+    }
+    above = {name: c.points[:, 2] > 0.003 for name, c in clouds.items()}
+    target_cloud = st.PointCloud(
+        clouds[target].points[above[target]], clouds[target].normals[above[target]]
+    )
+    scene = st.PointCloud(
+        np.concatenate([c.points[above[n]] for n, c in clouds.items()]),
+        np.concatenate([c.normals[above[n]] for n, c in clouds.items()]),
+    )
+    return target_cloud, scene
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="three objects, one small heap")
@@ -279,6 +306,7 @@ def main() -> None:
             "dropped spectgrasp",
             "heap spectgrasp",
             "heap antipodal",
+            "heap true scene",
         )
     }
     start = time.perf_counter()
@@ -356,6 +384,18 @@ def main() -> None:
             )
             base = antipodal_baseline(obj, scan.cloud, rng, occluded=hidden)
             record("heap antipodal", trial(model, ids, heap.cell, name, *base) if base else None)
+            true_obj, true_scene = true_surfaces(objects, heap, name)
+            truth = st.plan_grasps(
+                true_obj, scene=true_scene, table_height=0.0, max_grasps=1, object_tolerance=0.006
+            )
+            if VERBOSE:
+                print(f"  heap {seed} target {name}, true scene: {len(truth)} grasp(s)")
+            record(
+                "heap true scene",
+                trial(model, ids, heap.cell, name, truth.poses[0], float(truth.widths[0]))
+                if len(truth)
+                else None,
+            )
 
     print(
         f"{'setting':22s} {'trials':>6s} {'top-1 success':>14s} {'collision at approach':>22s}"
