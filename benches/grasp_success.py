@@ -389,7 +389,12 @@ def main() -> None:
                 true_obj, scene=true_scene, table_height=0.0, max_grasps=1, object_tolerance=0.006
             )
             if VERBOSE:
-                print(f"  heap {seed} target {name}, true scene: {len(truth)} grasp(s)")
+                outcome = (
+                    f"top score {truth.scores[0]:.4f}, width {1000 * truth.widths[0]:.1f} mm"
+                    if len(truth)
+                    else f"no grasp: {truth.reason}"
+                )
+                print(f"  heap {seed} target {name}, true scene: {outcome}")
             record(
                 "heap true scene",
                 trial(model, ids, heap.cell, name, truth.poses[0], float(truth.widths[0]))
