@@ -21,10 +21,10 @@
 //! space in front of the mouth of a pitcher lying on its side, shadowed by
 //! the pitcher alone, is not an obstacle to a grasp on its rim).
 //! Neither rule frees the hidden space beneath the underside of a target
-//! that does not rest on the table alone: what holds it up is there, unseen
-//! (in the grasp-success bench a finger hit a tuna can under a tilted sugar
-//! box and a mug under a bottle lying on it; a palm hit the bottle that a
-//! screwdriver leaned on).
+//! that does not rest on the table alone, near the neighbours seen: what
+//! holds it up is there, unseen (in the grasp-success bench a finger hit a
+//! tuna can under a tilted sugar box and a mug under a bottle lying on it; a
+//! palm hit the bottle that a screwdriver leaned on).
 
 use rayon::prelude::*;
 
@@ -188,6 +188,16 @@ struct Columns {
     top: std::collections::HashMap<[i64; 2], f64>,
 }
 
+/// How far (m) from the neighbours' scanned points the space beneath a
+/// held-up target stays hidden. What holds it up is a neighbour, seen in part
+/// beside it, and its unseen part under the target adjoins what was seen:
+/// a can under a box's edge, a bottle under a lying box. Farther from every
+/// neighbour the shadow rules decide, as around the rest of the target. In
+/// the grasp-success bench (16 heaps) the whole underside kept hidden left
+/// lying boxes only grasps that failed; 10 cm kept most of them, 6 cm
+/// freed three and still kept the finger off the tuna can under a sugar box.
+const SUPPORT_REACH: f64 = 0.06;
+
 /// A target point is on its underside where its unit normal's z is below this.
 const FACING_DOWN: f64 = -0.5;
 
@@ -275,10 +285,18 @@ impl<'a> TargetTest<'a> {
     /// its own shadow within reach and seen past it. Distances are to the
     /// sampled surface, not to its samples ([`SampledSurface`]). Or, beyond
     /// that reach, in its own shadow away from every neighbour. Never, by
-    /// the shadow rules, beneath a target that neighbours hold up.
+    /// the shadow rules, beneath a target that neighbours hold up, within
+    /// [`SUPPORT_REACH`] of them.
     fn excluded(&self, p: [f64; 3], tolerance: f64) -> bool {
         let seen_past = || self.target.others.is_none_or(|m| !m.hidden(p, tolerance));
-        let beneath = || self.held_up.as_ref().is_some_and(|c| c.beneath(p));
+        // Without the neighbours' points (none seen, or their clearance off),
+        // whatever holds the target up may lie anywhere beneath it.
+        let near_support = || {
+            self.neighbours
+                .as_ref()
+                .is_none_or(|t| t.nearest_within(p, SUPPORT_REACH).is_some())
+        };
+        let beneath = || self.held_up.as_ref().is_some_and(|c| c.beneath(p)) && near_support();
         if (0..3).all(|a| p[a] >= self.lo[a] && p[a] <= self.hi[a]) {
             let (distance, nearest) = self.surface.distance(p);
             let inside = dot(
@@ -568,6 +586,55 @@ mod tests {
         assert!(!raised
             .iter()
             .any(|p| (0..3).all(|a| (p[a] - centre[a]).abs() < half[a])));
+    }
+
+    #[test]
+    fn beneath_a_held_up_target_only_the_space_near_a_seen_neighbour_stays_hidden() {
+        // The box of the test above, 5 cm over the table, with a neighbour
+        // seen just beside its +x face: what holds it up is near there.
+        let (centre, half) = ([0.0, 0.0, 0.07], [0.03, 0.03, 0.02]);
+        let (scene, _) = box_surface(centre, half, 0.002);
+        let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
+        let (mut points, mut normals) = box_surface(centre, half, 0.002);
+        let (bottom, _) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.0], 0.002);
+        for p in bottom.iter().filter(|p| p[2] > 0.049) {
+            points.push(*p);
+            normals.push([0.0, 0.0, -1.0]);
+        }
+        let neighbour: Vec<[f64; 3]> = (0..=25).map(|k| [0.045, 0.0, 0.002 * k as f64]).collect();
+        let target = Target {
+            points: &points,
+            normals: &normals,
+            margin: 0.004,
+            shadow_reach: 0.03,
+            others: None,
+            other_points: &neighbour,
+            neighbour_clearance: Some(0.05),
+            support: Some(TableSupport {
+                height: 0.0,
+                gap: 0.005,
+            }),
+        };
+        let sampling = Sampling {
+            lo: [-0.06, -0.06, 0.005],
+            hi: [0.06, 0.06, 0.1],
+            spacing: 0.005,
+            tolerance: 0.003,
+        };
+        let hidden = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
+        let under = |p: &[f64; 3]| p[1].abs() < 0.02 && p[2] < 0.04 && p[0].abs() < 0.03;
+        let near = |p: &[f64; 3]| {
+            let d = [p[0] - 0.045, p[1], 0.0];
+            (d[0] * d[0] + d[1] * d[1]).sqrt() < SUPPORT_REACH - 0.005
+        };
+        assert!(hidden.iter().filter(|p| under(p) && near(p)).count() > 20);
+        // Farther from it than the reach, the shadow rules free the space.
+        let far = |p: &[f64; 3]| under(p) && p[0] < 0.045 - SUPPORT_REACH - 0.005;
+        assert!(
+            points.iter().any(|q| q[0] < -0.02),
+            "the box reaches past the reach"
+        );
+        assert!(!hidden.iter().any(far));
     }
 
     #[test]

@@ -89,10 +89,14 @@ def unobserved_space(
     None: the shadow beyond ``target_shadow`` is an obstacle). Neither rule
     frees the space beneath the underside (the points facing down) of a
     target that does not rest on the table alone, one whose centroid is not
-    over its points within ``support_gap`` of ``table_height``: neighbours
-    hold it up there, unseen (in the grasp-success bench a finger hit a tuna
-    can under a tilted sugar box and a mug under a bottle lying on it, a palm
-    the bottle a screwdriver leaned on; None, or no ``table_height``: off).
+    over its points within ``support_gap`` of ``table_height``, within 6 cm
+    of a neighbour's scanned point (all of it where no neighbour was seen):
+    a neighbour holds it up there, seen in part beside it (in the
+    grasp-success bench a finger hit a tuna can under a tilted sugar box and
+    a mug under a bottle lying on it, a palm the bottle a screwdriver leaned
+    on; None, or no ``table_height``: off). Farther from every neighbour the
+    shadow rules decide there too: kept whole, the underside of boxes lying
+    on the heap left them only grasps that failed.
     Without ``target`` the region is around the whole scene.
 
     Args:
