@@ -267,6 +267,28 @@ def antipodal_baseline(
     return None
 
 
+def top_grasp_trial(
+    model: mujoco.MjModel,
+    ids: dict[str, Any],
+    cell: Cell,
+    name: str,
+    grasps: st.GraspSet,
+    label: str,
+) -> tuple[bool, bool] | None:
+    """The physics trial of the top grasp of ``grasps`` (None without one),
+    its score and width or why there is none printed under ``label`` when verbose."""
+    if VERBOSE:
+        outcome = (
+            f"top score {grasps.scores[0]:.4f}, width {1000 * grasps.widths[0]:.1f} mm"
+            if len(grasps)
+            else f"no grasp: {grasps.reason}"
+        )
+        print(f"  {label}: {outcome}")
+    if not len(grasps):
+        return None
+    return trial(model, ids, cell, name, grasps.poses[0], float(grasps.widths[0]))
+
+
 def true_surfaces(
     objects: ObjectSet, heap: Heap, target: str
 ) -> tuple[st.PointCloud, st.PointCloud]:
@@ -369,18 +391,9 @@ def main() -> None:
                 object_tolerance=0.006,
                 occluded=hidden,
             )
-            if VERBOSE:
-                outcome = (
-                    f"top score {grasps.scores[0]:.4f}, width {1000 * grasps.widths[0]:.1f} mm"
-                    if len(grasps)
-                    else f"no grasp: {grasps.reason}"
-                )
-                print(f"  heap {seed} target {name}: {outcome}")
             record(
                 "heap spectgrasp",
-                trial(model, ids, heap.cell, name, grasps.poses[0], float(grasps.widths[0]))
-                if len(grasps)
-                else None,
+                top_grasp_trial(model, ids, heap.cell, name, grasps, f"heap {seed} target {name}"),
             )
             base = antipodal_baseline(obj, scan.cloud, rng, occluded=hidden)
             record("heap antipodal", trial(model, ids, heap.cell, name, *base) if base else None)
@@ -388,19 +401,8 @@ def main() -> None:
             truth = st.plan_grasps(
                 true_obj, scene=true_scene, table_height=0.0, max_grasps=1, object_tolerance=0.006
             )
-            if VERBOSE:
-                outcome = (
-                    f"top score {truth.scores[0]:.4f}, width {1000 * truth.widths[0]:.1f} mm"
-                    if len(truth)
-                    else f"no grasp: {truth.reason}"
-                )
-                print(f"  heap {seed} target {name}, true scene: {outcome}")
-            record(
-                "heap true scene",
-                trial(model, ids, heap.cell, name, truth.poses[0], float(truth.widths[0]))
-                if len(truth)
-                else None,
-            )
+            label = f"heap {seed} target {name}, true scene"
+            record("heap true scene", top_grasp_trial(model, ids, heap.cell, name, truth, label))
 
     print(
         f"{'setting':22s} {'trials':>6s} {'top-1 success':>14s} {'collision at approach':>22s}"

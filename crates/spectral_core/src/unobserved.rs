@@ -540,17 +540,18 @@ mod tests {
         assert!(cleared.iter().any(|p| p[0] < -0.17 && p[2] < 0.03));
     }
 
-    #[test]
-    fn the_space_beneath_a_target_held_up_by_neighbours_stays_hidden() {
-        // A box seen from above whose bottom is 5 cm over the table: what holds
-        // it up is out of sight beneath it.
-        let (centre, half) = ([0.0, 0.0, 0.07], [0.03, 0.03, 0.02]);
+    /// The box centred at `BOX.0` with half extents `BOX.1`, its bottom at
+    /// z = 0.05, seen from above: the depth maps of its scan, its closed
+    /// model (bottom face too) and a sampling of the space around and under it.
+    const BOX: ([f64; 3], [f64; 3]) = ([0.0, 0.0, 0.07], [0.03, 0.03, 0.02]);
+
+    fn box_seen_from_above() -> (DepthMaps, Vec<[f64; 3]>, Vec<[f64; 3]>, Sampling) {
+        let (centre, half) = BOX;
         let (scene, _) = box_surface(centre, half, 0.002);
         let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
-        // The target's model is closed: its bottom face too.
         let (mut points, mut normals) = box_surface(centre, half, 0.002);
-        let (top, _) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.0], 0.002);
-        for p in top.iter().filter(|p| p[2] > 0.049) {
+        let (bottom, _) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.0], 0.002);
+        for p in bottom.iter().filter(|p| p[2] > 0.049) {
             points.push(*p);
             normals.push([0.0, 0.0, -1.0]);
         }
@@ -560,6 +561,15 @@ mod tests {
             spacing: 0.005,
             tolerance: 0.003,
         };
+        (maps, points, normals, sampling)
+    }
+
+    #[test]
+    fn the_space_beneath_a_target_held_up_by_neighbours_stays_hidden() {
+        // A box whose bottom is 5 cm over the table: what holds it up is out
+        // of sight beneath it.
+        let (centre, half) = BOX;
+        let (maps, points, normals, sampling) = box_seen_from_above();
         let on = |height: f64| Target {
             points: &points,
             normals: &normals,
@@ -592,15 +602,7 @@ mod tests {
     fn beneath_a_held_up_target_only_the_space_near_a_seen_neighbour_stays_hidden() {
         // The box of the test above, 5 cm over the table, with a neighbour
         // seen just beside its +x face: what holds it up is near there.
-        let (centre, half) = ([0.0, 0.0, 0.07], [0.03, 0.03, 0.02]);
-        let (scene, _) = box_surface(centre, half, 0.002);
-        let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
-        let (mut points, mut normals) = box_surface(centre, half, 0.002);
-        let (bottom, _) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.0], 0.002);
-        for p in bottom.iter().filter(|p| p[2] > 0.049) {
-            points.push(*p);
-            normals.push([0.0, 0.0, -1.0]);
-        }
+        let (maps, points, normals, sampling) = box_seen_from_above();
         let neighbour: Vec<[f64; 3]> = (0..=25).map(|k| [0.045, 0.0, 0.002 * k as f64]).collect();
         let target = Target {
             points: &points,
@@ -615,18 +617,9 @@ mod tests {
                 gap: 0.005,
             }),
         };
-        let sampling = Sampling {
-            lo: [-0.06, -0.06, 0.005],
-            hi: [0.06, 0.06, 0.1],
-            spacing: 0.005,
-            tolerance: 0.003,
-        };
         let hidden = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
         let under = |p: &[f64; 3]| p[1].abs() < 0.02 && p[2] < 0.04 && p[0].abs() < 0.03;
-        let near = |p: &[f64; 3]| {
-            let d = [p[0] - 0.045, p[1], 0.0];
-            (d[0] * d[0] + d[1] * d[1]).sqrt() < SUPPORT_REACH - 0.005
-        };
+        let near = |p: &[f64; 3]| (p[0] - 0.045).hypot(p[1]) < SUPPORT_REACH - 0.005;
         assert!(hidden.iter().filter(|p| under(p) && near(p)).count() > 20);
         // Farther from it than the reach, the shadow rules free the space.
         let far = |p: &[f64; 3]| under(p) && p[0] < 0.045 - SUPPORT_REACH - 0.005;
