@@ -219,3 +219,45 @@ def test_the_targets_far_shadow_is_free_only_near_no_seen_neighbour() -> None:
     # Whatever is left is near the neighbour's scan or in its shadow (behind its face).
     d = np.linalg.norm(hidden[:, None] - neighbour.points[seen_n][None], axis=2).min(axis=1)
     assert ((d <= clearance + 1e-9) | (hidden[:, 0] > 0.08)).all()
+
+
+def test_the_crevice_before_a_neighbours_seen_face_is_free_near_the_target() -> None:
+    target = box_surface(HALF, HALF * [0, 0, 1], 0.003)
+    # A taller neighbour 2 cm behind the target: the camera sees its front
+    # face above the target, and nothing of the crevice between the two.
+    neighbour = box_surface(np.array([0.02, 0.04, 0.1]), np.array([0.06, 0.0, 0.1]), 0.003)
+    seen_t = target.points[:, 0] < -HALF[0] + 1e-9
+    seen_n = (neighbour.points[:, 0] < 0.04 + 1e-9) & (neighbour.points[:, 2] > 0.11)
+    scan = st.PointCloud(
+        np.vstack([target.points[seen_t], neighbour.points[seen_n]]),
+        np.vstack([target.normals[seen_t], neighbour.normals[seen_n]]),
+    )
+    views = camera_looking_along_x()[None]
+
+    def hidden_with(front_reach: float | None) -> np.ndarray:
+        # The target's shadow rules off: only the front rule frees the crevice.
+        return unobserved_space(
+            scan,
+            views,
+            target,
+            table_height=0.0,
+            stereo_baseline=0.0,
+            target_shadow=0.0,
+            neighbour_clearance=None,
+            front_reach=front_reach,
+        )
+
+    def crevice(hidden: np.ndarray) -> int:
+        inside = (hidden[:, 0] > 0.024) & (hidden[:, 0] < 0.036) & (np.abs(hidden[:, 1]) < 0.015)
+        return int((inside & (hidden[:, 2] < 0.09)).sum())
+
+    def behind_face(hidden: np.ndarray) -> int:
+        return int(((hidden[:, 0] > 0.045) & (hidden[:, 2] < 0.09)).sum())
+
+    off, on = hidden_with(None), hidden_with(0.03)
+    assert crevice(off) > 20
+    assert crevice(on) == 0
+    # Behind the neighbour's seen face (its inside, its hidden back) stays hidden.
+    assert behind_face(on) == behind_face(off) > 20
+    with pytest.raises(OutOfRangeError, match="front_reach"):
+        unobserved_space(scan, views, target, front_reach=-0.01)

@@ -284,12 +284,16 @@ def unobserved_points(
     neighbour_clearance: float | None = None,
     table_height: float | None = None,
     support_gap: float | None = None,
+    other_normals: _F64 | None = None,
+    front_reach: float | None = None,
 ) -> _F64:
-    """Grid points (M, 3) of the box hidden in the views of ``maps``, less the target's
-    and, within ``shadow_reach`` of it, those not hidden in ``others``, and beyond it
-    those not hidden in ``others`` farther than ``neighbour_clearance`` from ``other_points``;
-    none beneath the underside of a target that does not rest on the table alone
-    (its centroid not over its points within ``support_gap`` of ``table_height``)."""
+    """Grid points (M, 3) of the box hidden in the views of ``maps``, less the target's,
+    those within ``front_reach`` of it in front of the nearest ``other_points`` (their
+    outward ``other_normals``), and, within ``shadow_reach`` of it, those not hidden in
+    ``others``, and beyond it those not hidden in ``others`` farther than
+    ``neighbour_clearance`` from ``other_points``; by the shadow rules none beneath the
+    underside of a target that does not rest on the table alone (its centroid not over
+    its points within ``support_gap`` of ``table_height``)."""
 
 def check_grasp(
     scene_points: _F64,

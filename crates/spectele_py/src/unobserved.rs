@@ -18,6 +18,8 @@ use crate::visibility::DepthMaps;
 /// without the target; None: nothing else was seen), and beyond that reach
 /// those not hidden in `others` farther than `neighbour_clearance` from every
 /// point of `other_points` (the scene points `others` was made of; None: off).
+/// With `front_reach`, within that distance of the target also those in
+/// front of the nearest `other_points` (their outward normals `other_normals`).
 /// With `table_height` and `support_gap`: when the target does not rest on
 /// the table alone (its centroid not over its points within the gap of the
 /// table), neither rule frees the space beneath its underside.
@@ -25,7 +27,7 @@ use crate::visibility::DepthMaps;
 #[pyo3(signature = (
     maps, lo, hi, spacing, tolerance, target_points=None, target_normals=None, target_margin=0.0,
     shadow_reach=0.0, others=None, other_points=None, neighbour_clearance=None,
-    table_height=None, support_gap=None
+    table_height=None, support_gap=None, other_normals=None, front_reach=None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn unobserved_points<'py>(
@@ -44,6 +46,8 @@ pub fn unobserved_points<'py>(
     neighbour_clearance: Option<f64>,
     table_height: Option<f64>,
     support_gap: Option<f64>,
+    other_normals: Option<PyReadonlyArray2<'py, f64>>,
+    front_reach: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let target = match (&target_points, &target_normals) {
         (Some(p), Some(n)) => Some((
@@ -73,6 +77,10 @@ pub fn unobserved_points<'py>(
         Some(p) => triples(py, p, "other points")?,
         None => Vec::new(),
     };
+    let other_normals = match &other_normals {
+        Some(n) => triples(py, n, "other normals")?,
+        None => Vec::new(),
+    };
     let points = run_released(py, || {
         let target = target.as_ref().map(|(points, normals)| Target {
             points,
@@ -81,7 +89,9 @@ pub fn unobserved_points<'py>(
             shadow_reach,
             others,
             other_points: &other_points,
+            other_normals: &other_normals,
             neighbour_clearance,
+            front_reach,
             support: table_height
                 .zip(support_gap)
                 .map(|(height, gap)| TableSupport { height, gap }),

@@ -24,7 +24,11 @@
 //! that does not rest on the table alone, near the neighbours seen: what
 //! holds it up is there, unseen (in the grasp-success bench a finger hit a
 //! tuna can under a tilted sugar box and a mug under a bottle lying on it; a
-//! palm hit the bottle that a screwdriver leaned on).
+//! palm hit the bottle that a screwdriver leaned on). Optionally, near the
+//! target, space that lies in front of every nearby seen neighbour surface
+//! is free, beneath it too: a neighbour's unseen part lies behind what was
+//! seen of it, so the crevice between the target and a neighbour's seen side
+//! holds neither.
 
 use rayon::prelude::*;
 
@@ -47,11 +51,17 @@ pub struct Target<'a> {
     pub shadow_reach: f64,
     /// Depth maps of the scene without the target (None: nothing else was seen).
     pub others: Option<&'a DepthMaps>,
-    /// The scene points of the neighbours (those `others` was made of).
+    /// The scene points of the neighbours (those `others` was made of), and
+    /// their outward normals (empty: unknown).
     pub other_points: &'a [[f64; 3]],
+    pub other_normals: &'a [[f64; 3]],
     /// Beyond `shadow_reach`, the target's own shadow is free where no
     /// neighbour point is within this distance (m); None: it is an obstacle.
     pub neighbour_clearance: Option<f64>,
+    /// Within this distance (m) of its surface, space in front of every
+    /// nearby seen neighbour surface is free, before the support rule (see
+    /// [`FRONT_NEIGHBOURS`]); None, or no neighbour normals: off.
+    pub front_reach: Option<f64>,
     /// The table it may rest on; None: unknown, the shadow rules hold everywhere.
     pub support: Option<TableSupport>,
 }
@@ -198,6 +208,20 @@ struct Columns {
 /// freed three and still kept the finger off the tuna can under a sugar box.
 const SUPPORT_REACH: f64 = 0.06;
 
+/// How many of the neighbours' scanned points nearest to a hidden point it
+/// must lie in front of (on the side their outward normals point to, by more
+/// than the tolerance) to count as free near the target. A neighbour's unseen
+/// part lies behind the surface seen of it: the crevice between the target
+/// and a neighbour's side, hidden from every view by the two of them, lies in
+/// front of what was seen of that side. At an edge the nearest points span
+/// both faces, and a point beside the unseen face is behind the seen one: it
+/// stays hidden. In the grasp-success bench (16 heaps) this space beside the
+/// faces the pads press on, most of it beneath targets held up by
+/// neighbours, blocked the top grasps of three sugar boxes and two bottles
+/// that lift on the true scene; freed, they lift, the sugar box over a tuna
+/// can among them, with no approach more touching a neighbour.
+const FRONT_NEIGHBOURS: usize = 8;
+
 /// A target point is on its underside where its unit normal's z is below this.
 const FACING_DOWN: f64 = -0.5;
 
@@ -230,11 +254,13 @@ impl<'a> TargetTest<'a> {
         let surface = SampledSurface::new(target.points, target.normals, None)?;
         let reach = target.shadow_reach;
         let clearance = target.neighbour_clearance.unwrap_or(0.0);
+        let front = target.front_reach.unwrap_or(0.0);
         let gap = target.support.map_or(0.0, |s| s.gap);
         for (what, value) in [
             ("target margin", target.margin),
             ("target shadow reach", reach),
             ("neighbour clearance", clearance),
+            ("front reach", front),
             ("support gap", gap),
         ] {
             if !(value.is_finite() && value >= 0.0) {
@@ -245,7 +271,19 @@ impl<'a> TargetTest<'a> {
                 });
             }
         }
-        let grow = target.margin.max(reach);
+        if !target.other_normals.is_empty()
+            && target.other_normals.len() != target.other_points.len()
+        {
+            return Err(SpectralError::ShapeMismatch {
+                what: "neighbour normals",
+                expected: format!(
+                    "{} normals (one per point) or none",
+                    target.other_points.len()
+                ),
+                got: format!("{} normals", target.other_normals.len()),
+            });
+        }
+        let grow = target.margin.max(reach).max(front);
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
         for p in target.points {
             for a in 0..3 {
@@ -266,9 +304,11 @@ impl<'a> TargetTest<'a> {
             .support
             .is_some_and(|s| !rests_on_table(target.points, s.height, s.gap, OFF_PATCH))
             .then(|| Columns::new(target.points, target.normals));
-        let neighbours = match target.neighbour_clearance {
-            Some(_) if !target.other_points.is_empty() => Some(KdTree::build(target.other_points)?),
-            _ => None,
+        let asked = target.neighbour_clearance.is_some() || target.front_reach.is_some();
+        let neighbours = if asked && !target.other_points.is_empty() {
+            Some(KdTree::build(target.other_points)?)
+        } else {
+            None
         };
         Ok(Self {
             target,
@@ -282,7 +322,8 @@ impl<'a> TargetTest<'a> {
 
     /// Part of the target (near its surface, or behind it as seen from its
     /// nearest part: the nearest surface of an outside point faces it), or in
-    /// its own shadow within reach and seen past it. Distances are to the
+    /// its own shadow within reach and seen past it, or within the front
+    /// reach and in front of the neighbours seen. Distances are to the
     /// sampled surface, not to its samples ([`SampledSurface`]). Or, beyond
     /// that reach, in its own shadow away from every neighbour. Never, by
     /// the shadow rules, beneath a target that neighbours hold up, within
@@ -292,9 +333,11 @@ impl<'a> TargetTest<'a> {
         // Without the neighbours' points (none seen, or their clearance off),
         // whatever holds the target up may lie anywhere beneath it.
         let near_support = || {
-            self.neighbours
-                .as_ref()
-                .is_none_or(|t| t.nearest_within(p, SUPPORT_REACH).is_some())
+            self.target.neighbour_clearance.is_none()
+                || self
+                    .neighbours
+                    .as_ref()
+                    .is_none_or(|t| t.nearest_within(p, SUPPORT_REACH).is_some())
         };
         let beneath = || self.held_up.as_ref().is_some_and(|c| c.beneath(p)) && near_support();
         if (0..3).all(|a| p[a] >= self.lo[a] && p[a] <= self.hi[a]) {
@@ -304,6 +347,11 @@ impl<'a> TargetTest<'a> {
                 self.surface.normal(nearest),
             ) < 0.0;
             if distance <= self.target.margin || inside {
+                return true;
+            }
+            if self.target.front_reach.is_some_and(|r| distance <= r)
+                && self.before_neighbours(p, tolerance)
+            {
                 return true;
             }
             if beneath() {
@@ -321,6 +369,21 @@ impl<'a> TargetTest<'a> {
             .as_ref()
             .is_none_or(|t| t.nearest_within(p, clearance).is_none());
         alone && seen_past() && !beneath()
+    }
+
+    /// Whether `p` lies in front of each of the [`FRONT_NEIGHBOURS`] seen
+    /// neighbour points nearest to it by more than `tolerance`; false without
+    /// neighbour points or normals.
+    fn before_neighbours(&self, p: [f64; 3], tolerance: f64) -> bool {
+        let normals = self.target.other_normals;
+        let Some(tree) = self.neighbours.as_ref().filter(|_| !normals.is_empty()) else {
+            return false;
+        };
+        let points = self.target.other_points;
+        tree.knn(p, FRONT_NEIGHBOURS).iter().all(|nb| {
+            let n = normals[nb.index];
+            dot(sub(p, points[nb.index]), n) > tolerance * norm(n)
+        })
     }
 }
 
@@ -410,7 +473,9 @@ mod tests {
             shadow_reach: 0.0,
             others: None,
             other_points: &[],
+            other_normals: &[],
             neighbour_clearance: None,
+            front_reach: None,
             support: None,
         };
         let others = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
@@ -476,7 +541,9 @@ mod tests {
             shadow_reach: reach,
             others: Some(&without),
             other_points: &neighbour,
+            other_normals: &[],
             neighbour_clearance: None,
+            front_reach: None,
             support: None,
         };
         let occluded = unobserved_points(&maps, &sampling, Some(&target)).unwrap();
@@ -511,7 +578,9 @@ mod tests {
             shadow_reach: 0.02,
             others: Some(&without),
             other_points: &neighbour,
+            other_normals: &[],
             neighbour_clearance,
+            front_reach: None,
             support: None,
         };
         let strict = unobserved_points(&maps, &sampling, Some(&with(None))).unwrap();
@@ -577,7 +646,9 @@ mod tests {
             shadow_reach: 0.03,
             others: None,
             other_points: &[],
+            other_normals: &[],
             neighbour_clearance: Some(0.05),
+            front_reach: None,
             support: Some(TableSupport { height, gap: 0.005 }),
         };
         let under = |p: &[f64; 3]| p[0].abs() < 0.02 && p[1].abs() < 0.02 && p[2] < 0.04;
@@ -611,7 +682,9 @@ mod tests {
             shadow_reach: 0.03,
             others: None,
             other_points: &neighbour,
+            other_normals: &[],
             neighbour_clearance: Some(0.05),
+            front_reach: None,
             support: Some(TableSupport {
                 height: 0.0,
                 gap: 0.005,
@@ -628,6 +701,63 @@ mod tests {
             "the box reaches past the reach"
         );
         assert!(!hidden.iter().any(far));
+    }
+
+    #[test]
+    fn the_crevice_in_front_of_a_neighbours_seen_side_is_free_near_the_target() {
+        // A target box, and on its far side from the camera a taller wall 2 cm
+        // off whose face towards the target is seen above the target's shadow.
+        let (target, normals) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.05], 0.002);
+        let mut wall = Vec::new();
+        for i in 0..=30 {
+            for j in 0..=20 {
+                wall.push([-0.05, -0.03 + 0.002 * i as f64, 0.08 + 0.004 * j as f64]);
+            }
+        }
+        let wall_normals = vec![[1.0, 0.0, 0.0]; wall.len()];
+        let scene: Vec<[f64; 3]> = target.iter().chain(&wall).copied().collect();
+        let maps = DepthMaps::new(&scene, &[camera_above()], 0.004).unwrap();
+        let sampling = Sampling {
+            lo: [-0.1, -0.01, 0.005],
+            hi: [0.0, 0.01, 0.1],
+            spacing: 0.005,
+            tolerance: 0.003,
+        };
+        let hidden_with = |front_reach| {
+            let t = Target {
+                points: &target,
+                normals: &normals,
+                margin: 0.003,
+                shadow_reach: 0.0,
+                others: None,
+                other_points: &wall,
+                other_normals: &wall_normals,
+                neighbour_clearance: None,
+                front_reach,
+                support: None,
+            };
+            unobserved_points(&maps, &sampling, Some(&t)).unwrap()
+        };
+        let crevice = |p: &[f64; 3]| p[0] > -0.047 && p[0] < -0.033 && p[2] < 0.06;
+        let behind = |p: &[f64; 3]| p[0] < -0.052 && p[2] < 0.06;
+        // Off, the crevice is hidden (by the target from the one camera).
+        let off = hidden_with(None);
+        assert!(off.iter().filter(|p| crevice(p)).count() >= 20, "{off:?}");
+        // On, it is free; behind the wall's seen face it stays hidden.
+        let on = hidden_with(Some(0.03));
+        assert!(!on.iter().any(crevice), "{on:?}");
+        assert_eq!(
+            on.iter().filter(|p| behind(p)).count(),
+            off.iter().filter(|p| behind(p)).count()
+        );
+        assert!(on.iter().filter(|p| behind(p)).count() >= 20);
+        // Beyond the reach from the target the rule does not hold.
+        let short = hidden_with(Some(0.01));
+        assert!(
+            short.iter().any(|p| crevice(p) && p[0] < -0.042),
+            "{short:?}"
+        );
+        assert!(!short.iter().any(|p| crevice(p) && p[0] > -0.038));
     }
 
     #[test]
@@ -669,7 +799,9 @@ mod tests {
             shadow_reach: 0.0,
             others: None,
             other_points: &[],
+            other_normals: &[],
             neighbour_clearance: None,
+            front_reach: None,
             support: None,
         };
         assert!(unobserved_points(&maps, &good, Some(&short)).is_err());
@@ -680,7 +812,9 @@ mod tests {
             shadow_reach: 0.0,
             others: None,
             other_points: &[],
+            other_normals: &[],
             neighbour_clearance: None,
+            front_reach: None,
             support: None,
         };
         assert!(unobserved_points(&maps, &good, Some(&negative)).is_err());

@@ -52,6 +52,7 @@ def unobserved_space(
     target_margin: float = 0.003,
     target_shadow: float = 0.03,
     neighbour_clearance: float | None = 0.05,
+    front_reach: float | None = 0.03,
     support_gap: float | None = 0.005,
     point_spacing: float = 0.002,
     field_of_view_deg: tuple[float, float] | None = None,
@@ -96,7 +97,14 @@ def unobserved_space(
     a mug under a bottle lying on it, a palm the bottle a screwdriver leaned
     on; None, or no ``table_height``: off). Farther from every neighbour the
     shadow rules decide there too: kept whole, the underside of boxes lying
-    on the heap left them only grasps that failed.
+    on the heap left them only grasps that failed. Within ``front_reach`` of
+    the target, beneath it too, a point counts as free when it lies in front
+    of each of the eight seen neighbour points nearest to it (on the side
+    their outward normals point to, by more than ``tolerance``): what is
+    hidden of a neighbour lies behind what was seen of it, so the crevice
+    between the target and a neighbour's seen side is empty (in the
+    grasp-success bench that crevice, beside the faces the pads press on,
+    blocked the top grasps of sugar boxes and bottles that lift; None: off).
     Without ``target`` the region is around the whole scene.
 
     Args:
@@ -139,6 +147,7 @@ def unobserved_space(
         ("target_margin", target_margin, 0.0),
         ("target_shadow", target_shadow, 0.0),
         ("neighbour_clearance", 0.0 if neighbour_clearance is None else neighbour_clearance, 0.0),
+        ("front_reach", 0.0 if front_reach is None else front_reach, 0.0),
         ("support_gap", 0.0 if support_gap is None else support_gap, 0.0),
         ("point_spacing", point_spacing, 0.0),
         ("approach_distance", approach_distance, 0.0),
@@ -155,7 +164,8 @@ def unobserved_space(
     maps = _core.DepthMaps(scene.points, cameras, pixel, tan_half_fov, baseline)
     others = None
     rest = None
-    if target is not None and (target_shadow > 0 or neighbour_clearance is not None):
+    wants_neighbours = neighbour_clearance is not None or front_reach is not None
+    if target is not None and (target_shadow > 0 or wants_neighbours):
         # Distance to the posed model's surface, not to its samples: random
         # samples leave gaps wider than the margin, and the target's own scan
         # points in them would cast shadows on it as if they were a neighbour's.
@@ -186,6 +196,8 @@ def unobserved_space(
         None if neighbour_clearance is None else float(neighbour_clearance),
         None if table_height is None else float(table_height),
         None if support_gap is None else float(support_gap),
+        None if rest is None else scene.normals[rest],
+        None if front_reach is None or target is None else float(front_reach),
     )
     return points
 
