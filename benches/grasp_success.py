@@ -313,6 +313,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="three objects, one small heap")
     parser.add_argument("--heaps", type=int, default=3, help="heaps of six (default 3)")
+    parser.add_argument(
+        "--seed-offset", type=int, default=0, help="seed of the first heap (default 0)"
+    )
     parser.add_argument("--verbose", action="store_true", help="print each trial")
     args = parser.parse_args()
     global VERBOSE
@@ -364,7 +367,7 @@ def main() -> None:
                     f"{kind} antipodal", trial(model, ids, heap.cell, name, *base) if base else None
                 )
 
-    for seed in range(1 if args.quick else args.heaps):
+    for seed in range(args.seed_offset, args.seed_offset + (1 if args.quick else args.heaps)):
         heap = Heap.generate(objects, count=6, seed=100 + seed)
         scan = scan_heap(heap.cell, seed=seed)
         model, ids = build_world(heap.cell)

@@ -223,11 +223,11 @@ def test_the_targets_far_shadow_is_free_only_near_no_seen_neighbour() -> None:
 
 def test_the_crevice_before_a_neighbours_seen_face_is_free_near_the_target() -> None:
     target = box_surface(HALF, HALF * [0, 0, 1], 0.003)
-    # A taller neighbour 2 cm behind the target: the camera sees its front
+    # A taller neighbour 3 cm behind the target: the camera sees its front
     # face above the target, and nothing of the crevice between the two.
-    neighbour = box_surface(np.array([0.02, 0.04, 0.1]), np.array([0.06, 0.0, 0.1]), 0.003)
+    neighbour = box_surface(np.array([0.02, 0.04, 0.1]), np.array([0.07, 0.0, 0.1]), 0.003)
     seen_t = target.points[:, 0] < -HALF[0] + 1e-9
-    seen_n = (neighbour.points[:, 0] < 0.04 + 1e-9) & (neighbour.points[:, 2] > 0.11)
+    seen_n = (neighbour.points[:, 0] < 0.05 + 1e-9) & (neighbour.points[:, 2] > 0.11)
     scan = st.PointCloud(
         np.vstack([target.points[seen_t], neighbour.points[seen_n]]),
         np.vstack([target.normals[seen_t], neighbour.normals[seen_n]]),
@@ -248,11 +248,11 @@ def test_the_crevice_before_a_neighbours_seen_face_is_free_near_the_target() -> 
         )
 
     def crevice(hidden: np.ndarray) -> int:
-        inside = (hidden[:, 0] > 0.024) & (hidden[:, 0] < 0.036) & (np.abs(hidden[:, 1]) < 0.015)
+        inside = (hidden[:, 0] > 0.024) & (hidden[:, 0] < 0.043) & (np.abs(hidden[:, 1]) < 0.015)
         return int((inside & (hidden[:, 2] < 0.09)).sum())
 
     def behind_face(hidden: np.ndarray) -> int:
-        return int(((hidden[:, 0] > 0.045) & (hidden[:, 2] < 0.09)).sum())
+        return int(((hidden[:, 0] > 0.055) & (hidden[:, 2] < 0.09)).sum())
 
     off, on = hidden_with(None), hidden_with(0.03)
     assert crevice(off) > 20

@@ -210,7 +210,7 @@ const SUPPORT_REACH: f64 = 0.06;
 
 /// How many of the neighbours' scanned points nearest to a hidden point it
 /// must lie in front of (on the side their outward normals point to, by more
-/// than the tolerance) to count as free near the target. A neighbour's unseen
+/// than [`FRONT_MARGIN`]) to count as free near the target. A neighbour's unseen
 /// part lies behind the surface seen of it: the crevice between the target
 /// and a neighbour's side, hidden from every view by the two of them, lies in
 /// front of what was seen of that side. At an edge the nearest points span
@@ -221,6 +221,14 @@ const SUPPORT_REACH: f64 = 0.06;
 /// that lift on the true scene; freed, they lift, the sugar box over a tuna
 /// can among them, with no approach more touching a neighbour.
 const FRONT_NEIGHBOURS: usize = 8;
+
+/// How far (m) in front of the seen neighbour points a hidden point must lie
+/// to be free by [`FRONT_NEIGHBOURS`]: the scanned surface can be a few
+/// millimetres off the true one, and the fingers keep their clearance from
+/// what is hidden. In the grasp-success bench (32 heaps), 3 mm let a pad
+/// graze the top of a sugar box the scan put 3.5 mm lower; 6 mm kept every
+/// grasp the rule had gained.
+const FRONT_MARGIN: f64 = 0.006;
 
 /// A target point is on its underside where its unit normal's z is below this.
 const FACING_DOWN: f64 = -0.5;
@@ -349,9 +357,7 @@ impl<'a> TargetTest<'a> {
             if distance <= self.target.margin || inside {
                 return true;
             }
-            if self.target.front_reach.is_some_and(|r| distance <= r)
-                && self.before_neighbours(p, tolerance)
-            {
+            if self.target.front_reach.is_some_and(|r| distance <= r) && self.before_neighbours(p) {
                 return true;
             }
             if beneath() {
@@ -372,9 +378,9 @@ impl<'a> TargetTest<'a> {
     }
 
     /// Whether `p` lies in front of each of the [`FRONT_NEIGHBOURS`] seen
-    /// neighbour points nearest to it by more than `tolerance`; false without
-    /// neighbour points or normals.
-    fn before_neighbours(&self, p: [f64; 3], tolerance: f64) -> bool {
+    /// neighbour points nearest to it by more than [`FRONT_MARGIN`]; false
+    /// without neighbour points or normals.
+    fn before_neighbours(&self, p: [f64; 3]) -> bool {
         let normals = self.target.other_normals;
         let Some(tree) = self.neighbours.as_ref().filter(|_| !normals.is_empty()) else {
             return false;
@@ -382,7 +388,7 @@ impl<'a> TargetTest<'a> {
         let points = self.target.other_points;
         tree.knn(p, FRONT_NEIGHBOURS).iter().all(|nb| {
             let n = normals[nb.index];
-            dot(sub(p, points[nb.index]), n) > tolerance * norm(n)
+            dot(sub(p, points[nb.index]), n) > FRONT_MARGIN * norm(n)
         })
     }
 }
@@ -705,13 +711,13 @@ mod tests {
 
     #[test]
     fn the_crevice_in_front_of_a_neighbours_seen_side_is_free_near_the_target() {
-        // A target box, and on its far side from the camera a taller wall 2 cm
+        // A target box, and on its far side from the camera a taller wall 3 cm
         // off whose face towards the target is seen above the target's shadow.
         let (target, normals) = box_surface([0.0, 0.0, 0.05], [0.03, 0.03, 0.05], 0.002);
         let mut wall = Vec::new();
         for i in 0..=30 {
             for j in 0..=20 {
-                wall.push([-0.05, -0.03 + 0.002 * i as f64, 0.08 + 0.004 * j as f64]);
+                wall.push([-0.06, -0.03 + 0.002 * i as f64, 0.07 + 0.004 * j as f64]);
             }
         }
         let wall_normals = vec![[1.0, 0.0, 0.0]; wall.len()];
@@ -738,8 +744,8 @@ mod tests {
             };
             unobserved_points(&maps, &sampling, Some(&t)).unwrap()
         };
-        let crevice = |p: &[f64; 3]| p[0] > -0.047 && p[0] < -0.033 && p[2] < 0.06;
-        let behind = |p: &[f64; 3]| p[0] < -0.052 && p[2] < 0.06;
+        let crevice = |p: &[f64; 3]| p[0] > -0.053 && p[0] < -0.033 && p[2] < 0.06;
+        let behind = |p: &[f64; 3]| p[0] < -0.062 && p[2] < 0.06;
         // Off, the crevice is hidden (by the target from the one camera).
         let off = hidden_with(None);
         assert!(off.iter().filter(|p| crevice(p)).count() >= 20, "{off:?}");
