@@ -183,6 +183,34 @@ def test_an_object_nearly_as_wide_as_the_opening_gets_the_least_margin() -> None
         st.plan_grasps(standing, min_pregrasp_margin=0.02)
 
 
+def test_grasps_touching_what_the_scan_saw_rank_first() -> None:
+    # The model of a box, of which the scan saw only the two 55 mm faces
+    # (normals along y): grasps across those rest on the scan, grasps across
+    # the 40 mm faces on the model's pose alone.
+    model = box_cloud(BOX, n=4000)
+    seen_faces = np.abs(model.normals[:, 1]) > 0.9
+    scan = st.PointCloud(model.points[seen_faces], model.normals[seen_faces])
+
+    def touches_scan(grasps: st.GraspSet) -> np.ndarray:
+        d = _core.nearest_distances(grasps.contacts.reshape(-1, 3), scan.points)
+        return np.asarray((d.reshape(-1, 2) < 0.004).any(axis=1))
+
+    ranked = st.plan_grasps(model, scene=scan)
+    by_score = st.plan_grasps(model, scene=scan, seen_contact=None)
+    seen, plain = touches_scan(ranked), touches_scan(by_score)
+    assert 0 < seen.sum() < len(seen)
+    # First every grasp on the scan, then the rest, each part best first.
+    assert not seen[int(seen.sum()) :].any()
+    assert np.all(np.diff(ranked.scores[seen]) <= 0)
+    assert np.all(np.diff(ranked.scores[~seen]) <= 0)
+    assert ranked.stats["seen_contact"] == int(seen.sum())
+    # By score alone the two kinds interleave; the set is the same.
+    assert plain[int(plain.sum()) :].any()
+    assert len(by_score) == len(ranked)
+    with pytest.raises(OutOfRangeError, match="seen_contact"):
+        st.plan_grasps(model, scene=scan, seen_contact=-0.001)
+
+
 def test_bad_input_raises_clear_errors() -> None:
     cloud = box_cloud(BOX, n=500)
     with pytest.raises(NormalError, match="normals"):

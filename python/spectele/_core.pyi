@@ -264,6 +264,7 @@ def plan_grasps(
     com_sigma: float = 0.05,
     approach_weight: float = 1.0,
     centring_weight: float = 1.0,
+    seen_contact: float | None = 0.004,
     max_grasps: int = 0,
     obstacle_points: _F64 | None = None,
 ) -> tuple[_F64, _F64, _F64, _F64, _F64, str | None, dict[str, int]]:

@@ -59,8 +59,8 @@ fn table_of(py: Python<'_>, table: Option<TableTuple>) -> PyResult<Option<TableP
     max_slides=10, max_side_slides=3, pad_margin=0.002, palm_clearance=0.005, contact_tolerance=0.001, pregrasp_margin=0.01,
     min_pregrasp_margin=0.002, approach_distance=0.1, foreign_clearance=0.002, table_clearance=0.005, reject_foreign_between_pads=true, object_tolerance=0.002,
     locomo_radius=0.008, locomo_sigma=0.3, merge_distance=0.002, merge_angle=0.08726646259971647,
-    collision_cell=0.004, com_sigma=0.05, approach_weight=1.0, centring_weight=1.0, max_grasps=0,
-    obstacle_points=None
+    collision_cell=0.004, com_sigma=0.05, approach_weight=1.0, centring_weight=1.0,
+    seen_contact=Some(0.004), max_grasps=0, obstacle_points=None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn plan_grasps<'py>(
@@ -95,6 +95,7 @@ pub fn plan_grasps<'py>(
     com_sigma: f64,
     approach_weight: f64,
     centring_weight: f64,
+    seen_contact: Option<f64>,
     max_grasps: usize,
     obstacle_points: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<PlanTuple<'py>> {
@@ -137,6 +138,7 @@ pub fn plan_grasps<'py>(
         com_sigma,
         approach_weight,
         centring_weight,
+        seen_contact,
         max_grasps,
     };
     let plan = run_released(py, || {
@@ -170,6 +172,7 @@ pub fn plan_grasps<'py>(
         ("candidates", s.candidates),
         ("collision_free", s.collision_free),
         ("merged", s.merged),
+        ("seen_contact", s.seen_contact),
     ] {
         stats.set_item(key, value)?;
     }

@@ -79,7 +79,12 @@ def plan_grasps(
             the vertical through the grasp centre; ``inf``: off),
             ``approach_weight`` (preference for approaches from above, with a
             table; 0: off), ``centring_weight`` (contact patches centred on
-            the pads; 0: off)).
+            the pads; 0: off)), and ``seen_contact`` (m, default 0.004: grasps
+            with a contact this near a ``scene`` point rank before the others,
+            each part by score: where ``obj`` is a model at an estimated pose,
+            a grasp only on parts the scan did not see rests on the pose
+            alone, and a pose turned about a symmetry axis puts a handle where
+            there is none; None: by score alone).
 
     Returns:
         A :class:`GraspSet`; when empty, ``reason`` says why (e.g. the object is
@@ -131,6 +136,7 @@ def plan_grasps(
         "com_sigma",
         "approach_weight",
         "centring_weight",
+        "seen_contact",
     }
     unknown = sorted(set(options) - known)
     if unknown:

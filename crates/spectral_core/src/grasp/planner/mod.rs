@@ -37,6 +37,7 @@ mod options;
 mod palm_stop;
 mod partners;
 mod seeds;
+mod seen_contact;
 mod settle;
 mod stability;
 
@@ -59,6 +60,8 @@ pub struct PlanStats {
     pub candidates: usize,
     pub collision_free: usize,
     pub merged: usize,
+    /// Merged grasps with a contact on the scanned surface (see [`GraspOptions::seen_contact`]).
+    pub seen_contact: usize,
     /// Candidates rejected by the table, a finger, the palm, another object between the pads.
     pub rejected: [usize; 4],
     /// Settled poses dropped: no contact under a pad, width out of range, a
@@ -360,6 +363,9 @@ pub fn plan_grasps_among(
     }
     let mut grasps = merge_and_sort(grasps, options.merge_distance, options.merge_angle);
     stats.merged = grasps.len();
+    if let (Some(reach), Some(seen)) = (options.seen_contact, scene_points) {
+        stats.seen_contact = seen_contact::seen_first(&mut grasps, seen, reach)?;
+    }
     if options.max_grasps > 0 {
         grasps.truncate(options.max_grasps);
     }

@@ -54,6 +54,9 @@ pub struct GraspOptions {
     pub com_sigma: f64,
     pub approach_weight: f64,
     pub centring_weight: f64,
+    /// Grasps with a contact within this distance (m) of a scene point rank
+    /// before those without (see `seen_contact`); None: by score alone.
+    pub seen_contact: Option<f64>,
     /// Return at most this many grasps (0: all).
     pub max_grasps: usize,
 }
@@ -87,6 +90,7 @@ impl Default for GraspOptions {
             com_sigma: 0.05,
             approach_weight: 1.0,
             centring_weight: 1.0,
+            seen_contact: Some(0.004),
             max_grasps: 0,
         }
     }
@@ -146,6 +150,15 @@ pub(super) fn check_options(o: &GraspOptions, gripper: &ParallelJawGripper) -> R
             accepted: "at least 0.0005 m".into(),
             got: o.collision_cell.to_string(),
         });
+    }
+    if let Some(d) = o.seen_contact {
+        if !(d.is_finite() && d >= 0.0) {
+            return Err(SpectralError::OutOfRange {
+                what: "seen_contact",
+                accepted: "a finite distance >= 0 (m), or none".into(),
+                got: d.to_string(),
+            });
+        }
     }
     if !(o.merge_distance.is_finite() && o.merge_distance >= 0.0) {
         return Err(SpectralError::OutOfRange {
