@@ -215,11 +215,13 @@ const SUPPORT_REACH: f64 = 0.06;
 /// and a neighbour's side, hidden from every view by the two of them, lies in
 /// front of what was seen of that side. At an edge the nearest points span
 /// both faces, and a point beside the unseen face is behind the seen one: it
-/// stays hidden. In the grasp-success bench (16 heaps) this space beside the
-/// faces the pads press on, most of it beneath targets held up by
+/// stays hidden. In the grasp-success bench (heaps 0-15) this space beside
+/// the faces the pads press on, most of it beneath targets held up by
 /// neighbours, blocked the top grasps of three sugar boxes and two bottles
 /// that lift on the true scene; freed, they lift, the sugar box over a tuna
-/// can among them, with no approach more touching a neighbour.
+/// can among them. What it misses: a neighbour lying unseen on another's
+/// face, in front of that face (on heap 27 a pad grazed a sugar box on a
+/// cracker box, of which only the cracker box's top was seen near it).
 const FRONT_NEIGHBOURS: usize = 8;
 
 /// How far (m) in front of the seen neighbour points a hidden point must lie
