@@ -227,7 +227,7 @@ def test_the_crevice_before_a_neighbours_seen_face_is_free_near_the_target() -> 
     # face above the target, and nothing of the crevice between the two.
     neighbour = box_surface(np.array([0.02, 0.04, 0.1]), np.array([0.07, 0.0, 0.1]), 0.003)
     seen_t = target.points[:, 0] < -HALF[0] + 1e-9
-    seen_n = (neighbour.points[:, 0] < 0.05 + 1e-9) & (neighbour.points[:, 2] > 0.11)
+    seen_n = (neighbour.points[:, 0] < 0.05 + 1e-9) & (neighbour.points[:, 2] > 0.105)
     scan = st.PointCloud(
         np.vstack([target.points[seen_t], neighbour.points[seen_n]]),
         np.vstack([target.normals[seen_t], neighbour.normals[seen_n]]),
@@ -247,16 +247,19 @@ def test_the_crevice_before_a_neighbours_seen_face_is_free_near_the_target() -> 
             front_reach=front_reach,
         )
 
-    def crevice(hidden: np.ndarray) -> int:
-        inside = (hidden[:, 0] > 0.024) & (hidden[:, 0] < 0.043) & (np.abs(hidden[:, 1]) < 0.015)
-        return int((inside & (hidden[:, 2] < 0.09)).sum())
+    def crevice(hidden: np.ndarray, lo: float, hi: float) -> int:
+        inside = (hidden[:, 0] > 0.024) & (hidden[:, 0] < 0.036) & (np.abs(hidden[:, 1]) < 0.015)
+        return int((inside & (hidden[:, 2] >= lo) & (hidden[:, 2] < hi)).sum())
 
     def behind_face(hidden: np.ndarray) -> int:
         return int(((hidden[:, 0] > 0.055) & (hidden[:, 2] < 0.09)).sum())
 
     off, on = hidden_with(None), hidden_with(0.03)
-    assert crevice(off) > 20
-    assert crevice(on) == 0
+    # The crevice just below the seen part of the face is free; far below
+    # it, beside the face's unseen part, it stays hidden.
+    assert crevice(off, 0.083, 0.1) > 5
+    assert crevice(on, 0.083, 0.1) == 0
+    assert crevice(on, 0.0, 0.04) == crevice(off, 0.0, 0.04) > 20
     # Behind the neighbour's seen face (its inside, its hidden back) stays hidden.
     assert behind_face(on) == behind_face(off) > 20
     with pytest.raises(OutOfRangeError, match="front_reach"):

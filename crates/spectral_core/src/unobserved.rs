@@ -219,9 +219,8 @@ const SUPPORT_REACH: f64 = 0.06;
 /// the faces the pads press on, most of it beneath targets held up by
 /// neighbours, blocked the top grasps of three sugar boxes and two bottles
 /// that lift on the true scene; freed, they lift, the sugar box over a tuna
-/// can among them. What it misses: a neighbour lying unseen on another's
-/// face, in front of that face (on heap 27 a pad grazed a sugar box on a
-/// cracker box, of which only the cracker box's top was seen near it).
+/// can among them. Off to the side of what was seen, over the face's unseen
+/// part, another object may lie on it: see [`FRONT_SPREAD`].
 const FRONT_NEIGHBOURS: usize = 8;
 
 /// How far (m) in front of the seen neighbour points a hidden point must lie
@@ -231,6 +230,15 @@ const FRONT_NEIGHBOURS: usize = 8;
 /// graze the top of a sugar box the scan put 3.5 mm lower; 6 mm kept every
 /// grasp the rule had gained.
 const FRONT_MARGIN: f64 = 0.006;
+
+/// A hidden point freed by [`FRONT_NEIGHBOURS`] lies no farther from the
+/// nearest seen neighbour point than this many times its height in front of
+/// them: the seen surface vouches for the space before it, not for the space
+/// beside it, over its unseen continuation, where another object may lie on
+/// it. In the grasp-success bench (heap 27) a pad grazed a sugar box lying on
+/// a cracker box, at points 12 mm over the cracker box's top and 2-5 cm
+/// aside from where it was seen.
+const FRONT_SPREAD: f64 = 2.0;
 
 /// A target point is on its underside where its unit normal's z is below this.
 const FACING_DOWN: f64 = -0.5;
@@ -380,18 +388,27 @@ impl<'a> TargetTest<'a> {
     }
 
     /// Whether `p` lies in front of each of the [`FRONT_NEIGHBOURS`] seen
-    /// neighbour points nearest to it by more than [`FRONT_MARGIN`]; false
-    /// without neighbour points or normals.
+    /// neighbour points nearest to it by more than [`FRONT_MARGIN`], and no
+    /// farther from the nearest than [`FRONT_SPREAD`] times the least of
+    /// those heights; false without neighbour points or normals.
     fn before_neighbours(&self, p: [f64; 3]) -> bool {
         let normals = self.target.other_normals;
         let Some(tree) = self.neighbours.as_ref().filter(|_| !normals.is_empty()) else {
             return false;
         };
         let points = self.target.other_points;
-        tree.knn(p, FRONT_NEIGHBOURS).iter().all(|nb| {
-            let n = normals[nb.index];
-            dot(sub(p, points[nb.index]), n) > FRONT_MARGIN * norm(n)
-        })
+        let nearest = tree.knn(p, FRONT_NEIGHBOURS);
+        let height = nearest
+            .iter()
+            .map(|nb| {
+                let n = normals[nb.index];
+                dot(sub(p, points[nb.index]), n) / norm(n)
+            })
+            .fold(f64::INFINITY, f64::min);
+        height > FRONT_MARGIN
+            && nearest
+                .first()
+                .is_some_and(|nb| nb.dist_sq.sqrt() <= FRONT_SPREAD * height)
     }
 }
 
@@ -746,23 +763,32 @@ mod tests {
             };
             unobserved_points(&maps, &sampling, Some(&t)).unwrap()
         };
-        let crevice = |p: &[f64; 3]| p[0] > -0.053 && p[0] < -0.033 && p[2] < 0.06;
+        // The crevice's upper part lies before the face seen above it; its
+        // deep part lies beside it, over the face's unseen continuation.
+        let crevice = |p: &[f64; 3]| p[0] > -0.043 && p[0] < -0.033 && p[2] >= 0.04 && p[2] < 0.06;
+        let deep = |p: &[f64; 3]| p[0] > -0.053 && p[0] < -0.047 && p[2] < 0.02;
         let behind = |p: &[f64; 3]| p[0] < -0.062 && p[2] < 0.06;
         // Off, the crevice is hidden (by the target from the one camera).
         let off = hidden_with(None);
-        assert!(off.iter().filter(|p| crevice(p)).count() >= 20, "{off:?}");
-        // On, it is free; behind the wall's seen face it stays hidden.
+        assert!(off.iter().filter(|p| crevice(p)).count() >= 8, "{off:?}");
+        assert!(off.iter().filter(|p| deep(p)).count() >= 8, "{off:?}");
+        // On, its upper part is free and its deep part stays hidden, as does
+        // the space behind the wall's seen face.
         let on = hidden_with(Some(0.03));
         assert!(!on.iter().any(crevice), "{on:?}");
+        assert_eq!(
+            on.iter().filter(|p| deep(p)).count(),
+            off.iter().filter(|p| deep(p)).count()
+        );
         assert_eq!(
             on.iter().filter(|p| behind(p)).count(),
             off.iter().filter(|p| behind(p)).count()
         );
         assert!(on.iter().filter(|p| behind(p)).count() >= 20);
         // Beyond the reach from the target the rule does not hold.
-        let short = hidden_with(Some(0.01));
+        let short = hidden_with(Some(0.008));
         assert!(
-            short.iter().any(|p| crevice(p) && p[0] < -0.042),
+            short.iter().any(|p| crevice(p) && p[0] < -0.038),
             "{short:?}"
         );
         assert!(!short.iter().any(|p| crevice(p) && p[0] > -0.038));

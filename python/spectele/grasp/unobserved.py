@@ -100,9 +100,12 @@ def unobserved_space(
     on the heap left them only grasps that failed. Within ``front_reach`` of
     the target, beneath it too, a point counts as free when it lies in front
     of each of the eight seen neighbour points nearest to it (on the side
-    their outward normals point to, by more than 6 mm): what is
+    their outward normals point to, by more than 6 mm) and no farther from
+    the nearest than twice its least height over them: what is
     hidden of a neighbour lies behind what was seen of it, so the crevice
-    between the target and a neighbour's seen side is empty (in the
+    between the target and a neighbour's seen side is empty (off to the
+    side of what was seen lies the face's unseen part, where another object
+    may rest on it) (in the
     grasp-success bench that crevice, beside the faces the pads press on,
     blocked the top grasps of sugar boxes and bottles that lift; None: off).
     Without ``target`` the region is around the whole scene.
