@@ -41,6 +41,14 @@ def box_surface(half: np.ndarray, centre: np.ndarray, step: float) -> st.PointCl
     return st.PointCloud(np.vstack(points), np.vstack(normals))
 
 
+def seen_parts(*parts: tuple[st.PointCloud, np.ndarray]) -> st.PointCloud:
+    """The scan of several clouds, each cut to the points its mask says were seen."""
+    return st.PointCloud(
+        np.vstack([cloud.points[seen] for cloud, seen in parts]),
+        np.vstack([cloud.normals[seen] for cloud, seen in parts]),
+    )
+
+
 def camera_looking_along_x() -> np.ndarray:
     """``T_world_camera`` of an optical frame (z forward, y down) at x = -0.5."""
     T = np.eye(4)
@@ -188,12 +196,8 @@ def test_the_targets_far_shadow_is_free_only_near_no_seen_neighbour() -> None:
     target = box_surface(HALF, HALF * [0, 0, 1], 0.003)
     # A neighbour beside and behind the target, its front face in view.
     neighbour = box_surface(np.array([0.02, 0.02, 0.03]), np.array([0.10, 0.07, 0.03]), 0.003)
-    seen_t = target.points[:, 0] < -HALF[0] + 1e-9
     seen_n = neighbour.points[:, 0] < 0.08 + 1e-9
-    scan = st.PointCloud(
-        np.vstack([target.points[seen_t], neighbour.points[seen_n]]),
-        np.vstack([target.normals[seen_t], neighbour.normals[seen_n]]),
-    )
+    scan = seen_parts((target, target.points[:, 0] < -HALF[0] + 1e-9), (neighbour, seen_n))
     views = camera_looking_along_x()[None]
     clearance = 0.05
 
@@ -226,12 +230,8 @@ def test_the_crevice_before_a_neighbours_seen_face_is_free_near_the_target() -> 
     # A taller neighbour 3 cm behind the target: the camera sees its front
     # face above the target, and nothing of the crevice between the two.
     neighbour = box_surface(np.array([0.02, 0.04, 0.1]), np.array([0.07, 0.0, 0.1]), 0.003)
-    seen_t = target.points[:, 0] < -HALF[0] + 1e-9
     seen_n = (neighbour.points[:, 0] < 0.05 + 1e-9) & (neighbour.points[:, 2] > 0.105)
-    scan = st.PointCloud(
-        np.vstack([target.points[seen_t], neighbour.points[seen_n]]),
-        np.vstack([target.normals[seen_t], neighbour.normals[seen_n]]),
-    )
+    scan = seen_parts((target, target.points[:, 0] < -HALF[0] + 1e-9), (neighbour, seen_n))
     views = camera_looking_along_x()[None]
 
     def hidden_with(front_reach: float | None) -> np.ndarray:

@@ -216,6 +216,17 @@ pub fn plan_grasps_among(
         .filter(|&i| (0..3).all(|k| scene[i][k] >= lo[k] - reach && scene[i][k] <= hi[k] + reach))
         .collect();
     let scene: Vec<Vec3> = near.iter().map(|&i| scene[i]).collect();
+    // The scanned points among them (the scene given comes first), for the
+    // seen-contact ranking: a contact on scanned surface has them within reach.
+    let scanned = scene_points
+        .filter(|_| options.seen_contact.is_some())
+        .map(|s| {
+            near.iter()
+                .zip(&scene)
+                .filter(|(&i, _)| i < s.len())
+                .map(|(_, &p)| p)
+                .collect::<Vec<Vec3>>()
+        });
     stats.scene_points = scene.len();
     let object_tree = KdTree::build(object_points)?;
     // Which object point each scene point is (none: another object's, or an obstacle).
@@ -363,7 +374,7 @@ pub fn plan_grasps_among(
     }
     let mut grasps = merge_and_sort(grasps, options.merge_distance, options.merge_angle);
     stats.merged = grasps.len();
-    if let (Some(reach), Some(seen)) = (options.seen_contact, scene_points) {
+    if let (Some(reach), Some(seen)) = (options.seen_contact, &scanned) {
         stats.seen_contact = seen_contact::seen_first(&mut grasps, seen, reach)?;
     }
     if options.max_grasps > 0 {
