@@ -242,6 +242,38 @@ def test_the_overhang_of_a_slid_pose_reaches_along_the_slide(objects) -> None:  
     assert np.abs(np.delete(reach[1], long_axis)).max() < 0.002
 
 
+def test_a_pose_slid_centimetres_along_its_big_face_is_moved_back(objects, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    # The cracker box seen by one camera above its big face, posed 4 cm short
+    # along its length: ICP cannot see the slide, and one move by the overhang
+    # goes only part of the way (its score stays penalised to nothing), so the
+    # moves go on until the faces no longer go on past the model's end.
+    from spectele.acquisition.depth_camera import depth_map_pixel
+
+    model = reference_cloud(objects["cracker_box"], 20000, seed=0)
+    scene = reference_cloud(objects["cracker_box"], 20000, seed=1)
+    estimator = st.PoseEstimator(model)
+    extents = np.ptp(model.points, axis=0)
+    camera = np.zeros((1, 3))
+    camera[0, np.argmin(extents)] = 0.6
+    pixel = depth_map_pixel(scene.points, camera, estimator.voxel_size)
+    maps = _core.DepthMaps(scene.points, camera, pixel, estimator._tan_half_fov, 0.0)
+    index = _core.SceneIndex(scene.points, scene.normals)
+    T_slid = np.eye(4)
+    T_slid[np.argmax(extents), 3] = -0.04
+
+    def refined() -> st.pose.PoseCandidate:
+        (candidate,) = estimator._refine(index, maps, T_slid[None], np.array([0]), np.ones(1))
+        return candidate
+
+    back = refined()
+    assert np.linalg.norm(back.T_scene_model[:3, 3]) < 0.002
+    assert back.score >= estimator.presence_threshold
+    assert back.overhang <= st.pose.estimator.OVERHANG_ALLOWANCE
+    monkeypatch.setattr(st.pose.estimator, "SLIDE_ROUNDS", 1)
+    once = refined()
+    assert np.linalg.norm(once.T_scene_model[:3, 3]) > 0.03 and once.score == 0.0
+
+
 def test_raw_poses_on_a_bigger_face_overhang_at_the_search_resolution(objects) -> None:  # type: ignore[no-untyped-def]
     # Raw poses are a search voxel and a few degrees off; the candidates are
     # ranked on the overhang at that resolution before any is refined. A sugar

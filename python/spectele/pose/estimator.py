@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,6 +51,7 @@ from ..spectral._common import check_bandwidth
 
 FloatArray = NDArray[np.float64]
 IndexArray = NDArray[np.intp]
+BoolArray = NDArray[np.bool_]
 
 #: A pose scoring at least this is taken as the object being present. Chosen on
 #: simulated heaps with benches/pose_accuracy.py (seeds 0-39, 6 objects per heap,
@@ -138,6 +140,13 @@ OVERHANG_NORMAL_COS = 0.95
 #: along their walls, whose rims then stand out).
 OVERHANG_ALLOWANCE = 0.005
 OVERHANG_WEIGHT = 40.0
+#: Most rounds of sliding a pose along its faces by its overhang, and the
+#: overhang a pose slid over several rounds must end under to keep the last
+#: (see PoseEstimator._refine): right poses slid back along a big face end
+#: with none; on the simulated heaps a wrong small box pressed against a
+#: neighbour crept down to 0.0048.
+SLIDE_ROUNDS = 6
+SLID_HOME = 0.5 * OVERHANG_ALLOWANCE
 #: Weight of the explained share of the whole model in the ranking (not in the
 #: score): enough to break ties, too small to outvote the visible evidence.
 TIE_BREAK_WEIGHT = 0.05
@@ -534,43 +543,37 @@ class PoseEstimator:
         # Point-to-plane ICP cannot see a pose slid along the model's own faces;
         # the scene's faces going on past its edge do. The poses that would be
         # found and best but for their overhang are moved as far as the scene
-        # says, refined again, and kept where they then score better.
+        # says, and kept where they then score better. A move goes at most the
+        # overhang band's width, and ICP pulls it partly back, so the moves go
+        # on while they score better or, scoring the same, overhang less: a
+        # pose slid centimetres along a big face takes several (its score stays
+        # penalised to nothing until the last). Only a pose so brought home
+        # (within SLID_HOME of overhang) keeps the last move: the others keep
+        # the first where it scores better, as a wrong pose pressed against a
+        # neighbour creeps to just under the allowance.
         penalised = _penalised(score, overhang)
         to_slide = np.flatnonzero(
             (score >= max(self.presence_threshold, float(penalised.max())))
             & (overhang > OVERHANG_ALLOWANCE)
         )
         if len(to_slide):
-            # Both the moved pose and the moved pose refined again: where the
-            # faces that fix the slide are hidden, ICP can pull it back to a
-            # neighbour flush with the model's end (a can lying against a bowl).
-            slid = T[to_slide].copy()
-            slid[:, :3, 3] += _slide(reach[to_slide])
-            refined, refined_rmse = self._icp_seen(
-                index, maps, fine, slid, FINE_ICP_ITERATIONS, 2.0 * self.voxel_size
-            )
-            moved = np.concatenate([slid, refined])
-            # A slide along the model's own faces keeps the residual it had.
-            moved_rmse = np.concatenate([rmse[to_slide], refined_rmse])
-            moved_score, moved_share = index.scores(
-                *fine, moved, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance
-            )
-            moved_overhang, _ = self._overhang(index, moved)
-            # Of each pose's two moves, the one scoring better.
-            moved_penalised = _penalised(moved_score, moved_overhang).reshape(2, -1)
-            pick = np.argmax(moved_penalised, axis=0) * len(to_slide) + np.arange(len(to_slide))
-            moved, moved_rmse = moved[pick], moved_rmse[pick]
-            moved_score, moved_share = moved_score[pick], moved_share[pick]
-            moved_overhang = moved_overhang[pick]
-            better = _penalised(moved_score, moved_overhang) > penalised[to_slide]
-            for current, replacement in (
-                (T, moved),
-                (rmse, moved_rmse),
-                (score, moved_score),
-                (share, moved_share),
-                (overhang, moved_overhang),
-            ):
-                current[to_slide[better]] = replacement[better]
+            start = _Slid(*(v[to_slide] for v in (T, rmse, score, share, overhang, reach)))
+            last = start
+            first: _Slid | None = None
+            for _ in range(SLIDE_ROUNDS):
+                moved = self._slid(index, maps, fine, last)
+                gain = moved.penalised() - last.penalised()
+                progress = (gain > 0) | ((gain == 0) & (moved.overhang < last.overhang))
+                if first is None:
+                    first = moved.where(gain > 0, start)
+                if not progress.any():
+                    break
+                last = moved.where(progress, last)
+            assert first is not None
+            settled = (last.overhang <= SLID_HOME) & (last.penalised() > start.penalised())
+            chosen = last.where(settled, first)
+            T[to_slide], rmse[to_slide], score[to_slide] = chosen.T, chosen.rmse, chosen.score
+            share[to_slide], overhang[to_slide] = chosen.share, chosen.overhang
         score = _penalised(score, overhang)
         candidates = [
             PoseCandidate(
@@ -585,6 +588,37 @@ class PoseEstimator:
         ]
         candidates.sort(key=self._rank, reverse=True)
         return candidates
+
+    def _slid(
+        self,
+        index: _core.SceneIndex,
+        maps: _core.DepthMaps,
+        fine: tuple[FloatArray, FloatArray],
+        poses: _Slid,
+    ) -> _Slid:
+        """``poses`` moved as far as their overhang's reach says, each either
+        as moved or refined again after, whichever scores better, then
+        overhangs less: where the faces that fix the slide are hidden, ICP can
+        pull it back to a neighbour flush with the model's end (a can lying
+        against a bowl)."""
+        tolerance = 2.0 * self.voxel_size
+        slid = poses.T.copy()
+        slid[:, :3, 3] += _slide(poses.reach)
+        refined, refined_rmse = self._icp_seen(
+            index, maps, fine, slid, FINE_ICP_ITERATIONS, 2.0 * self.voxel_size
+        )
+        T = np.concatenate([slid, refined])
+        score, share = index.scores(*fine, T, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance)
+        overhang, reach = self._overhang(index, T)
+        # A slide along the model's own faces keeps the residual it had.
+        both = _Slid(T, np.concatenate([poses.rmse, refined_rmse]), score, share, overhang, reach)
+        count = len(poses.T)
+        as_moved = _Slid(*(v[:count] for v in both))
+        again = _Slid(*(v[count:] for v in both))
+        gain = again.penalised() - as_moved.penalised()
+        return again.where(
+            (gain > 0) | ((gain == 0) & (again.overhang < as_moved.overhang)), as_moved
+        )
 
     def _rank(self, candidate: PoseCandidate) -> tuple[bool, float]:
         """What refined poses sort by: poses that fit the scan loosely (or
@@ -790,6 +824,30 @@ def _slide(reach: FloatArray) -> FloatArray:
         wanted, length, out=np.ones_like(length), where=length > 0
     )
     return slide
+
+
+class _Slid(NamedTuple):
+    """Poses being slid by their overhang (K of each): poses, ICP residuals,
+    scores, explained shares, overhangs and their mean reaches (K, 3)."""
+
+    T: FloatArray
+    rmse: FloatArray
+    score: FloatArray
+    share: FloatArray
+    overhang: FloatArray
+    reach: FloatArray
+
+    def penalised(self) -> FloatArray:
+        return _penalised(self.score, self.overhang)
+
+    def where(self, mask: BoolArray, other: _Slid) -> _Slid:
+        """These poses where ``mask`` holds, ``other`` elsewhere."""
+        return _Slid(
+            *(
+                np.where(mask.reshape(-1, *[1] * (a.ndim - 1)), a, b)
+                for a, b in zip(self, other, strict=True)
+            )
+        )
 
 
 def _penalised(score: FloatArray, overhang: FloatArray) -> FloatArray:
