@@ -141,12 +141,14 @@ OVERHANG_NORMAL_COS = 0.95
 OVERHANG_ALLOWANCE = 0.005
 OVERHANG_WEIGHT = 40.0
 #: Most rounds of sliding a pose along its faces by its overhang, and the
-#: overhang a pose slid over several rounds must end under to keep the last
-#: (see PoseEstimator._refine): right poses slid back along a big face end
-#: with none; on the simulated heaps a wrong small box pressed against a
-#: neighbour crept down to 0.0048.
+#: overhang and turn (rad) a pose slid over several rounds must end within to
+#: keep the last (see PoseEstimator._refine): right poses slid back along a
+#: big face end with none, unturned; on the simulated heaps a wrong small box
+#: pressed against a neighbour crept down to 0.0048, and a wrong screwdriver
+#: turned 50 degrees over 4 rounds onto a neighbour's edge.
 SLIDE_ROUNDS = 6
 SLID_HOME = 0.5 * OVERHANG_ALLOWANCE
+SLID_TURN = np.radians(5.0)
 #: Weight of the explained share of the whole model in the ranking (not in the
 #: score): enough to break ties, too small to outvote the visible evidence.
 TIE_BREAK_WEIGHT = 0.05
@@ -548,9 +550,10 @@ class PoseEstimator:
         # on while they score better or, scoring the same, overhang less: a
         # pose slid centimetres along a big face takes several (its score stays
         # penalised to nothing until the last). Only a pose so brought home
-        # (within SLID_HOME of overhang) keeps the last move: the others keep
-        # the first where it scores better, as a wrong pose pressed against a
-        # neighbour creeps to just under the allowance.
+        # (within SLID_HOME of overhang, turned at most SLID_TURN) keeps the
+        # last move: the others keep the first where it scores better, as a
+        # wrong pose pressed against a neighbour creeps to just under the
+        # allowance, or turns on its way to a place no ranking chose.
         penalised = _penalised(score, overhang)
         to_slide = np.flatnonzero(
             (score >= max(self.presence_threshold, float(penalised.max())))
@@ -560,17 +563,26 @@ class PoseEstimator:
             start = _Slid(*(v[to_slide] for v in (T, rmse, score, share, overhang, reach)))
             last = start
             first: _Slid | None = None
+            # Only the poses still making progress move on.
+            moving = np.arange(len(to_slide))
             for _ in range(SLIDE_ROUNDS):
-                moved = self._slid(index, maps, fine, last)
-                gain = moved.penalised() - last.penalised()
-                progress = (gain > 0) | ((gain == 0) & (moved.overhang < last.overhang))
+                current = last.take(moving)
+                moved = self._slid(index, maps, fine, current)
+                gain = moved.penalised() - current.penalised()
                 if first is None:
                     first = moved.where(gain > 0, start)
-                if not progress.any():
+                progress = (gain > 0) | ((gain == 0) & (moved.overhang < current.overhang))
+                last = last.put(moving[progress], moved.take(progress))
+                moving = moving[progress]
+                if not len(moving):
                     break
-                last = moved.where(progress, last)
             assert first is not None
-            settled = (last.overhang <= SLID_HOME) & (last.penalised() > start.penalised())
+            turned = _angle_between(last.T[:, :3, :3], start.T[:, :3, :3])
+            settled = (
+                (last.overhang <= SLID_HOME)
+                & (turned <= SLID_TURN)
+                & (last.penalised() > start.penalised())
+            )
             chosen = last.where(settled, first)
             T[to_slide], rmse[to_slide], score[to_slide] = chosen.T, chosen.rmse, chosen.score
             share[to_slide], overhang[to_slide] = chosen.share, chosen.overhang
@@ -840,6 +852,17 @@ class _Slid(NamedTuple):
     def penalised(self) -> FloatArray:
         return _penalised(self.score, self.overhang)
 
+    def take(self, which: IndexArray | BoolArray) -> _Slid:
+        """The poses ``which`` selects."""
+        return _Slid(*(v[which] for v in self))
+
+    def put(self, which: IndexArray, poses: _Slid) -> _Slid:
+        """These poses with those at ``which`` replaced by ``poses``."""
+        replaced = _Slid(*(v.copy() for v in self))
+        for values, new in zip(replaced, poses, strict=True):
+            values[which] = new
+        return replaced
+
     def where(self, mask: BoolArray, other: _Slid) -> _Slid:
         """These poses where ``mask`` holds, ``other`` elsewhere."""
         return _Slid(
@@ -848,6 +871,13 @@ class _Slid(NamedTuple):
                 for a, b in zip(self, other, strict=True)
             )
         )
+
+
+def _angle_between(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Rotation angles (rad) between the rotations (K, 3, 3) ``a`` and ``b``."""
+    cos = (np.einsum("kij,kij->k", a, b) - 1.0) / 2.0
+    angle: FloatArray = np.arccos(np.clip(cos, -1.0, 1.0))
+    return angle
 
 
 def _penalised(score: FloatArray, overhang: FloatArray) -> FloatArray:
