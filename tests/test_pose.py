@@ -269,6 +269,12 @@ def test_a_pose_slid_centimetres_along_its_big_face_is_moved_back(objects, monke
     assert np.linalg.norm(back.T_scene_model[:3, 3]) < 0.002
     assert back.score >= estimator.presence_threshold
     assert back.overhang <= st.pose.estimator.OVERHANG_ALLOWANCE
+    # Turned by more than allowed on its way (here: at all), it keeps the first move.
+    turned = st.pose.estimator._angle_between(back.T_scene_model[None, :3, :3], np.eye(3)[None])
+    assert 0 < turned[0] < st.pose.estimator.SLID_TURN
+    monkeypatch.setattr(st.pose.estimator, "SLID_TURN", 0.0)
+    stopped = refined()
+    assert np.linalg.norm(stopped.T_scene_model[:3, 3]) > 0.03
     monkeypatch.setattr(st.pose.estimator, "SLIDE_ROUNDS", 1)
     once = refined()
     assert np.linalg.norm(once.T_scene_model[:3, 3]) > 0.03 and once.score == 0.0

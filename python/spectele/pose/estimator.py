@@ -850,6 +850,7 @@ class _Slid(NamedTuple):
     reach: FloatArray
 
     def penalised(self) -> FloatArray:
+        """Their scores lowered by their overhang (see :func:`_penalised`)."""
         return _penalised(self.score, self.overhang)
 
     def take(self, which: IndexArray | BoolArray) -> _Slid:
