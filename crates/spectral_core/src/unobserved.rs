@@ -388,9 +388,10 @@ impl<'a> TargetTest<'a> {
     }
 
     /// Whether `p` lies in front of each of the [`FRONT_NEIGHBOURS`] seen
-    /// neighbour points nearest to it by more than [`FRONT_MARGIN`], and no
-    /// farther from the nearest than [`FRONT_SPREAD`] times the least of
-    /// those heights; false without neighbour points or normals.
+    /// neighbour points nearest to it (all of them where fewer were seen) by
+    /// more than [`FRONT_MARGIN`], and no farther from the nearest than
+    /// [`FRONT_SPREAD`] times the least of those heights; false without
+    /// neighbour points or normals.
     fn before_neighbours(&self, p: [f64; 3]) -> bool {
         let normals = self.target.other_normals;
         let Some(tree) = self.neighbours.as_ref().filter(|_| !normals.is_empty()) else {

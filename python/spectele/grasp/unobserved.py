@@ -103,11 +103,11 @@ def unobserved_space(
     their outward normals point to, by more than 6 mm) and no farther from
     the nearest than twice its least height over them: what is
     hidden of a neighbour lies behind what was seen of it, so the crevice
-    between the target and a neighbour's seen side is empty (off to the
-    side of what was seen lies the face's unseen part, where another object
-    may rest on it) (in the
-    grasp-success bench that crevice, beside the faces the pads press on,
-    blocked the top grasps of sugar boxes and bottles that lift; None: off).
+    between the target and a neighbour's seen side is empty, while off to
+    the side of what was seen lies the face's unseen part, where another
+    object may rest on it (in the grasp-success bench that crevice, beside
+    the faces the pads press on, blocked the top grasps of sugar boxes and
+    bottles that lift; None: off).
     Without ``target`` the region is around the whole scene.
 
     Args:
