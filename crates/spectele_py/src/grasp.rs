@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use spectral_core::grasp::{
     check_grasp as core_check_grasp, plan_grasps_among as core_plan_grasps, CollisionModel,
-    GraspOptions, ParallelJawGripper, TablePlane,
+    GraspOptions, ParallelJawGripper, PointKind, TablePlane,
 };
 use spectral_core::SpectralError;
 
@@ -55,9 +55,9 @@ fn table_of(py: Python<'_>, table: Option<TableTuple>) -> PyResult<Option<TableP
 #[pyfunction]
 #[pyo3(signature = (
     object_points, object_normals, scene_points, gripper, table=None, *, bandwidth=16,
-    correlation_threshold=0.5, rotations_about_axis=24, friction=0.5, slide_step=0.005,
-    max_slides=10, max_side_slides=3, pad_margin=0.002, palm_clearance=0.005, contact_tolerance=0.001, pregrasp_margin=0.01,
-    min_pregrasp_margin=0.002, approach_distance=0.1, foreign_clearance=0.002, table_clearance=0.005, reject_foreign_between_pads=true, object_tolerance=0.002,
+    correlation_threshold=0.5, rotations_about_axis=24, friction=0.5, slide_step=0.002,
+    max_slides=20, max_side_slides=3, pad_margin=0.002, palm_clearance=0.005, contact_tolerance=0.001, pregrasp_margin=0.01,
+    min_pregrasp_margin=0.002, approach_distance=0.1, foreign_clearance=0.002, occluded_clearance=0.0045, table_clearance=0.005, reject_foreign_between_pads=true, object_tolerance=0.002,
     locomo_radius=0.008, locomo_sigma=0.3, merge_distance=0.002, merge_angle=0.08726646259971647,
     collision_cell=0.004, com_sigma=0.05, approach_weight=1.0, centring_weight=1.0,
     seen_contact=Some(0.004), max_grasps=0, obstacle_points=None
@@ -84,6 +84,7 @@ pub fn plan_grasps<'py>(
     min_pregrasp_margin: f64,
     approach_distance: f64,
     foreign_clearance: f64,
+    occluded_clearance: f64,
     table_clearance: f64,
     reject_foreign_between_pads: bool,
     object_tolerance: f64,
@@ -126,6 +127,7 @@ pub fn plan_grasps<'py>(
         min_pregrasp_margin,
         approach_distance,
         foreign_clearance,
+        occluded_clearance,
         table: table_of(py, table)?,
         table_clearance,
         reject_foreign_between_pads,
@@ -196,13 +198,13 @@ pub fn plan_grasps<'py>(
 }
 
 /// Which parts of a grasp collide with the scene: (palm, finger 0, finger 1,
-/// foreign points between the pads, table). `foreign_points` are the scene
-/// points of other objects (None: none).
+/// foreign points between the pads, table). `occluded_points` are samples of
+/// unseen space (None: none).
 #[pyfunction]
 #[pyo3(signature = (
-    scene_points, pose, width, gripper, table=None, foreign_points=None, *,
+    scene_points, pose, width, gripper, table=None, occluded_points=None, *,
     contact_tolerance=0.001, pregrasp_margin=0.01, min_pregrasp_margin=0.002, approach_distance=0.1,
-    foreign_clearance=0.002
+    occluded_clearance=0.0045
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn check_grasp<'py>(
@@ -212,22 +214,25 @@ pub fn check_grasp<'py>(
     width: f64,
     gripper: GripperTuple,
     table: Option<TableTuple>,
-    foreign_points: Option<PyReadonlyArray2<'py, f64>>,
+    occluded_points: Option<PyReadonlyArray2<'py, f64>>,
     contact_tolerance: f64,
     pregrasp_margin: f64,
     min_pregrasp_margin: f64,
     approach_distance: f64,
-    foreign_clearance: f64,
+    occluded_clearance: f64,
 ) -> PyResult<(bool, bool, bool, bool, bool)> {
     let mut scene = triples(py, &scene_points, "scene points")?;
-    let foreign_rows = foreign_points
+    let occluded_rows = occluded_points
         .as_ref()
-        .map(|f| triples(py, f, "foreign points"))
+        .map(|f| triples(py, f, "occluded points"))
         .transpose()?
         .unwrap_or_default();
-    let mut foreign = vec![false; scene.len()];
-    foreign.extend(std::iter::repeat_n(true, foreign_rows.len()));
-    scene.extend(foreign_rows);
+    let mut kinds = vec![PointKind::Object; scene.len()];
+    kinds.extend(std::iter::repeat_n(
+        PointKind::Occluded,
+        occluded_rows.len(),
+    ));
+    scene.extend(occluded_rows);
     let view = pose.as_array();
     if view.shape() != [4, 4] {
         return Err(to_py_err(
@@ -247,7 +252,9 @@ pub fn check_grasp<'py>(
         pregrasp_margin,
         min_pregrasp_margin,
         approach_distance,
-        foreign_clearance,
+        // Every point here is the scene's or unseen space: none is another object's.
+        foreign_clearance: 0.0,
+        occluded_clearance,
         table: table_of(py, table)?,
     };
     let report = run_released(py, || {
@@ -262,7 +269,7 @@ pub fn check_grasp<'py>(
         Ok(core_check_grasp(
             &model,
             &scene,
-            Some(&foreign),
+            Some(&kinds),
             &axes,
             tcp,
             width,

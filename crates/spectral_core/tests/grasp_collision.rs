@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spectral_core::grasp::grasp_candidates::orientations_about;
 use spectral_core::grasp::grasp_collision::{
-    check_grasp, CollisionModel, HandFrameGrid, TablePlane,
+    check_grasp, CollisionModel, HandFrameGrid, PointKind, TablePlane,
 };
 use spectral_core::grasp::vec3::{normalize, to_frame};
 use spectral_core::grasp::ParallelJawGripper;
@@ -18,8 +18,20 @@ fn model(table: Option<TablePlane>) -> CollisionModel {
         min_pregrasp_margin: 0.002,
         approach_distance: 0.1,
         foreign_clearance: 0.002,
+        occluded_clearance: 0.0045,
         table,
     }
+}
+
+/// Every `every`-th point (from `phase`) another object's, the next one unseen space.
+fn kinds_of(count: usize, every: usize, phase: usize) -> Vec<PointKind> {
+    (0..count)
+        .map(|i| match (i + every - phase) % every {
+            0 => PointKind::Foreign,
+            1 => PointKind::Occluded,
+            _ => PointKind::Object,
+        })
+        .collect()
 }
 
 #[test]
@@ -29,11 +41,11 @@ fn grid_agrees_with_brute_force() {
     let mut grid = HandFrameGrid::new(0.004);
     let (mut hits, mut total) = (0, 0);
     for trial in 0..40 {
-        // Clustered points: a blob of 3000 within 0.15 m, some of them foreign.
+        // Clustered points: a blob of 3000 within 0.15 m, some of them foreign or unseen.
         let scene: Vec<[f64; 3]> = (0..3000)
             .map(|_| [0, 1, 2].map(|_| rng.gen_range(-0.08..0.08)))
             .collect();
-        let foreign: Vec<bool> = (0..scene.len()).map(|i| i % 7 == trial % 7).collect();
+        let foreign = kinds_of(scene.len(), 7, trial % 7);
         let axis = normalize([
             rng.gen_range(-1.0..1.0),
             rng.gen_range(-1.0..1.0),
@@ -93,7 +105,7 @@ fn mirrored_grid_answers_for_the_turned_hand() {
         let scene: Vec<[f64; 3]> = (0..2000)
             .map(|_| [0, 1, 2].map(|_| rng.gen_range(-0.06..0.06)))
             .collect();
-        let foreign: Vec<bool> = (0..scene.len()).map(|i| i % 5 == trial % 5).collect();
+        let foreign = kinds_of(scene.len(), 5, trial % 5);
         let axis = normalize([
             rng.gen_range(-1.0..1.0),
             rng.gen_range(-1.0..1.0),
@@ -143,9 +155,13 @@ fn mirrored_grid_answers_for_the_turned_hand() {
 }
 
 #[test]
-fn fingers_keep_the_foreign_clearance_from_other_objects_only() {
+fn fingers_keep_each_kind_of_point_at_its_own_clearance() {
     let model = model(None);
-    let c = model.foreign_clearance;
+    let clearance = |kind: PointKind| match kind {
+        PointKind::Object => 0.0,
+        PointKind::Foreign => model.foreign_clearance,
+        PointKind::Occluded => model.occluded_clearance,
+    };
     let axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     let width = 0.03;
     let regions = model.regions(width);
@@ -154,24 +170,25 @@ fn fingers_keep_the_foreign_clearance_from_other_objects_only() {
         let f = regions.fingers[if sign > 0.0 { 0 } else { 1 }];
         let mid = [0.5 * (f.lo[0] + f.hi[0]), 0.5 * (f.lo[1] + f.hi[1]), 0.0];
         let outer = if sign > 0.0 { f.hi[1] } else { f.lo[1] };
-        // Just past each face but the inner one (across, outwards, beyond the tip).
-        for gap in [0.5 * c, 1.5 * c] {
+        // Just past each face but the inner one (across, outwards, beyond the
+        // tip), inside and outside each clearance.
+        for gap in [0.001, 0.003, 0.005] {
             for q in [
                 [f.hi[0] + gap, mid[1], 0.0],
                 [f.lo[0] - gap, mid[1], 0.0],
                 [0.0, outer + sign * gap, 0.0],
                 [0.0, mid[1], f.hi[2] + gap],
             ] {
-                for is_foreign in [false, true] {
+                for kind in [PointKind::Object, PointKind::Foreign, PointKind::Occluded] {
                     let scene = [q];
-                    let foreign = [is_foreign];
+                    let kinds = [kind];
                     let reference =
-                        check_grasp(&model, &scene, Some(&foreign), &axes, [0.0; 3], width);
-                    grid.rebuild(&scene, &foreign, &axes, HandFrameGrid::everything());
+                        check_grasp(&model, &scene, Some(&kinds), &axes, [0.0; 3], width);
+                    grid.rebuild(&scene, &kinds, &axes, HandFrameGrid::everything());
                     let fast = grid.first_collision(&regions, [0.0; 3], true);
-                    let expected = is_foreign && gap < c;
-                    assert_eq!(reference.any(), expected, "{q:?} foreign {is_foreign}");
-                    assert_eq!(fast.is_some(), expected, "{q:?} foreign {is_foreign}");
+                    let expected = gap < clearance(kind);
+                    assert_eq!(reference.any(), expected, "{q:?} {kind:?}");
+                    assert_eq!(fast.is_some(), expected, "{q:?} {kind:?}");
                 }
             }
         }

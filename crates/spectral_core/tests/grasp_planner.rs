@@ -5,7 +5,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use spectral_core::grasp::grasp_collision::{check_grasp, CollisionModel, TablePlane};
+use spectral_core::grasp::grasp_collision::{check_grasp, CollisionModel, PointKind, TablePlane};
 use spectral_core::grasp::{plan_grasps, plan_grasps_among, GraspOptions, ParallelJawGripper};
 
 /// The points of a cloud resting on the table at z = 0 that a scan could see
@@ -80,9 +80,18 @@ fn a_box_is_grasped_across_opposite_faces_and_nothing_returned_collides() {
         min_pregrasp_margin: options.min_pregrasp_margin,
         approach_distance: options.approach_distance,
         foreign_clearance: options.foreign_clearance,
+        occluded_clearance: options.occluded_clearance,
         table: Some(table),
     };
-    let foreign: Vec<bool> = (0..scene.len()).map(|i| i >= points.len()).collect();
+    let foreign: Vec<PointKind> = (0..scene.len())
+        .map(|i| {
+            if i >= points.len() {
+                PointKind::Foreign
+            } else {
+                PointKind::Object
+            }
+        })
+        .collect();
     for pair in plan.grasps.windows(2) {
         assert!(pair[0].score >= pair[1].score);
     }
@@ -191,7 +200,8 @@ fn a_long_bar_on_the_table_is_grasped_from_above_near_its_middle() {
     let plan = plan_grasps(&points, &normals, None, &gripper, &options).unwrap();
     assert!(!plan.grasps.is_empty(), "{:?}", plan.stats);
     let best = &plan.grasps[0];
-    assert!(best.tcp[0].abs() < 0.02, "{:?}", best.tcp);
+    // Within about a pad width of the middle of the 24 cm bar.
+    assert!(best.tcp[0].abs() < 0.025, "{:?}", best.tcp);
     assert!(best.axes[2][2] < -0.9, "{:?}", best.axes);
     // Without the stability terms the lever arm does not count.
     let flat = GraspOptions {
@@ -251,16 +261,17 @@ fn obstacle_points_block_the_hand_and_are_never_contacts() {
         min_pregrasp_margin: options.min_pregrasp_margin,
         approach_distance: options.approach_distance,
         foreign_clearance: options.foreign_clearance,
+        occluded_clearance: options.occluded_clearance,
         table: Some(table),
     };
-    let blocking = free
-        .grasps
-        .iter()
-        .filter(|g| check_grasp(&model, &wall, None, &g.axes, g.tcp, g.width).any())
-        .count();
-    assert!(blocking > 0);
+    // The wall is unseen space: the fingers keep the occluded clearance from it.
+    let unseen = vec![PointKind::Occluded; wall.len()];
+    let hits = |g: &spectral_core::grasp::Grasp| {
+        check_grasp(&model, &wall, Some(&unseen), &g.axes, g.tcp, g.width).any()
+    };
+    assert!(free.grasps.iter().any(hits));
     for g in &blocked.grasps {
-        assert!(!check_grasp(&model, &wall, None, &g.axes, g.tcp, g.width).any());
+        assert!(!hits(g));
         // Contacts lie on the box, not on the wall 2 mm beyond its face.
         for c in &g.contacts {
             assert!(c[1] < 0.028, "{c:?}");

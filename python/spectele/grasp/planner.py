@@ -67,8 +67,11 @@ def plan_grasps(
             ``max_side_slides``,
             ``pad_margin``, ``palm_clearance``, ``contact_tolerance``,
             ``foreign_clearance`` (room, m, the fingers keep from other objects'
-            points and ``occluded`` ones across, outwards and beyond the tip:
-            a scanned surface may lie about a voxel off), ``pregrasp_margin``
+            points across, outwards and beyond the tip: a scanned surface may
+            lie about a voxel off; 0.002), ``occluded_clearance`` (the same
+            from ``occluded`` points; 0.0045: the foreign clearance plus half
+            the 5 mm spacing of :func:`~spectele.grasp.unobserved_space`'s
+            grid, each of whose points stands for the cell around it), ``pregrasp_margin``
             (room on each side of the object as the jaws approach, where they open
             that far), ``min_pregrasp_margin`` (the least room: objects up to the
             opening less twice this are grasped),
@@ -123,6 +126,7 @@ def plan_grasps(
         "palm_clearance",
         "contact_tolerance",
         "foreign_clearance",
+        "occluded_clearance",
         "pregrasp_margin",
         "min_pregrasp_margin",
         "reject_foreign_between_pads",
@@ -187,14 +191,14 @@ def check_grasp(
     contact_tolerance: float = 0.001,
     pregrasp_margin: float = 0.01,
     min_pregrasp_margin: float = 0.002,
-    foreign_clearance: float = 0.002,
+    occluded_clearance: float = 0.0045,
     occluded: Any = None,
 ) -> dict[str, bool]:
     """Which parts of a grasp collide with ``scene`` (brute force over every point):
     ``palm``, ``finger0``, ``finger1``, ``table`` (see the planner's collision model),
     and, given ``occluded`` points as :func:`plan_grasps` takes them,
     ``between_pads`` (an occluded point between the closed pads; occluded
-    points count for palm and fingers too; the fingers keep ``foreign_clearance``
+    points count for palm and fingers too; the fingers keep ``occluded_clearance``
     from them, as :func:`plan_grasps` has them do)."""
     g = gripper if gripper is not None else ParallelJawGripper.pg70()
     table = None if table_height is None else ((0.0, 0.0, 1.0), float(table_height))
@@ -211,7 +215,7 @@ def check_grasp(
         pregrasp_margin=pregrasp_margin,
         min_pregrasp_margin=min_pregrasp_margin,
         approach_distance=approach_distance,
-        foreign_clearance=foreign_clearance,
+        occluded_clearance=occluded_clearance,
     )
     report = {"palm": palm, "finger0": f0, "finger1": f1, "table": on_table}
     if obstacles is not None:

@@ -11,10 +11,11 @@
 //! - each finger: its pad at opening `o` swept back along the approach, and
 //!   the closing sweep from `o` in to the contact, which stops `contact_tolerance`
 //!   short of the contact plane (the surface may rise that much under the pad);
-//!   against points of other objects (and unseen space) the finger keeps
-//!   `foreign_clearance` more room across, outwards and beyond its tip: a scan
-//!   puts a surface up to about a voxel off, and a finger that grazes a
-//!   neighbour's scanned surface touches the neighbour;
+//!   against points of other objects the finger keeps `foreign_clearance`
+//!   more room across, outwards and beyond its tip: a scan puts a surface up
+//!   to about a voxel off, and a finger that grazes a neighbour's scanned
+//!   surface touches the neighbour; against samples of unseen space it keeps
+//!   `occluded_clearance`, which also covers the grid cell each sample stands for;
 //! - optionally, points of other objects between the closed pads (a second
 //!   object caught in the grasp);
 //! - the table: the palm and fingers at the grasp and at the pre-grasp pose
@@ -36,6 +37,21 @@ use super::vec3::{dot, from_frame, norm, scale, sub, to_frame, Vec3};
 use crate::error::{Result, SpectralError};
 
 pub use super::hand_frame_grid::HandFrameGrid;
+
+/// What a scene point is to a grasp, in order of the room the fingers keep
+/// from it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord)]
+#[repr(u8)]
+pub enum PointKind {
+    /// A point of the object grasped (the pads touch it).
+    #[default]
+    Object = 0,
+    /// A point of another object.
+    Foreign = 1,
+    /// A sample of space the cameras did not see through (a foreign point
+    /// that stands for the grid cell around it).
+    Occluded = 2,
+}
 
 /// The table top: points `p` with `normal . p >= offset` are above it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,6 +95,8 @@ pub struct CollisionModel {
     pub approach_distance: f64,
     /// Room the fingers keep from other objects' points (m).
     pub foreign_clearance: f64,
+    /// Room the fingers keep from samples of unseen space (m).
+    pub occluded_clearance: f64,
     pub table: Option<TablePlane>,
 }
 
@@ -92,6 +110,8 @@ pub struct Regions {
     /// The same grown by the foreign clearance (but not towards the other
     /// finger): only other objects' points count.
     pub fingers_clear: [HandBox; 2],
+    /// The same grown by the occluded clearance: only unseen space counts.
+    pub fingers_occluded: [HandBox; 2],
     /// Between the closed pads: only other objects' points count.
     pub between: HandBox,
 }
@@ -131,6 +151,7 @@ impl CollisionModel {
             ("min_pregrasp_margin", self.min_pregrasp_margin),
             ("approach_distance", self.approach_distance),
             ("foreign_clearance", self.foreign_clearance),
+            ("occluded_clearance", self.occluded_clearance),
         ] {
             if !(value.is_finite() && (0.0..10.0).contains(&value)) {
                 return Err(SpectralError::OutOfRange {
@@ -192,8 +213,7 @@ impl CollisionModel {
                 hi: [half_w, y1, half_len],
             }
         };
-        let c = self.foreign_clearance;
-        let clear = |sign: f64| {
+        let clear = |sign: f64, c: f64| {
             let HandBox { mut lo, mut hi } = finger(sign);
             lo[0] -= c;
             hi[0] += c;
@@ -208,7 +228,8 @@ impl CollisionModel {
         Regions {
             palm,
             fingers: [finger(1.0), finger(-1.0)],
-            fingers_clear: [clear(1.0), clear(-1.0)],
+            fingers_clear: [1.0, -1.0].map(|sign| clear(sign, self.foreign_clearance)),
+            fingers_occluded: [1.0, -1.0].map(|sign| clear(sign, self.occluded_clearance)),
             between: HandBox {
                 lo: [-half_w, -inner, -half_len],
                 hi: [half_w, inner, half_len],
@@ -260,12 +281,12 @@ impl CollisionModel {
     }
 }
 
-/// The reference check of one grasp against every scene point (`foreign[i]`:
-/// point `i` belongs to another object than the one grasped; `None`: none does).
+/// The reference check of one grasp against every scene point (`kinds[i]`:
+/// what point `i` is, see [`PointKind`]; `None`: all are the object's).
 pub fn check_grasp(
     model: &CollisionModel,
     scene: &[Vec3],
-    foreign: Option<&[bool]>,
+    kinds: Option<&[PointKind]>,
     axes: &[Vec3; 3],
     tcp: Vec3,
     width: f64,
@@ -276,15 +297,10 @@ pub fn check_grasp(
         (centre, Cuboid::new(Vector::from_array(half)))
     };
     let palm = as_cuboid(&regions.palm);
-    let fingers = [
-        as_cuboid(&regions.fingers[0]),
-        as_cuboid(&regions.fingers[1]),
-    ];
+    let fingers = regions.fingers.map(|b| as_cuboid(&b));
     let between = as_cuboid(&regions.between);
-    let clear = [
-        as_cuboid(&regions.fingers_clear[0]),
-        as_cuboid(&regions.fingers_clear[1]),
-    ];
+    let clear = regions.fingers_clear.map(|b| as_cuboid(&b));
+    let occluded = regions.fingers_occluded.map(|b| as_cuboid(&b));
     let inside = |(centre, cuboid): &(Vec3, Cuboid), q: Vec3| {
         cuboid.contains_local_point(Vector::from_array(sub(q, *centre)))
     };
@@ -295,12 +311,14 @@ pub fn check_grasp(
     for (i, &p) in scene.iter().enumerate() {
         let q = to_frame(axes, sub(p, tcp));
         report.palm |= inside(&palm, q);
-        report.fingers[0] |= inside(&fingers[0], q);
-        report.fingers[1] |= inside(&fingers[1], q);
-        if foreign.is_some_and(|f| f[i]) {
+        let kind = kinds.map_or(PointKind::Object, |k| k[i]);
+        for f in 0..2 {
+            report.fingers[f] |= inside(&fingers[f], q)
+                || (kind >= PointKind::Foreign && inside(&clear[f], q))
+                || (kind == PointKind::Occluded && inside(&occluded[f], q));
+        }
+        if kind >= PointKind::Foreign {
             report.foreign_between_pads |= inside(&between, q);
-            report.fingers[0] |= inside(&clear[0], q);
-            report.fingers[1] |= inside(&clear[1], q);
         }
     }
     report

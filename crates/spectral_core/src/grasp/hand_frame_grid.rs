@@ -4,7 +4,7 @@
 //! [`super::grasp_collision`] and to the pad and palm queries of the planner
 //! for many grasps of one hand orientation at once.
 
-use super::grasp_collision::{Part, Regions};
+use super::grasp_collision::{Part, PointKind, Regions};
 use super::gripper::HandBox;
 use super::vec3::{to_frame, Vec3};
 
@@ -23,13 +23,15 @@ pub struct HandFrameGrid {
     /// Hand-frame points grouped by cell, with their index in the scene.
     points: Vec<Vec3>,
     index: Vec<u32>,
-    /// Per point whether it is foreign, and per cell the nearest foreign z
-    /// (both empty when the scene has no foreign points).
-    foreign: Vec<bool>,
+    /// Per point what it is, and per cell the nearest z of the foreign
+    /// points (unseen space included) and of the unseen space (empty when
+    /// the scene has none of them).
+    kinds: Vec<PointKind>,
     start: Vec<u32>,
     min_z: Vec<f64>,
     max_z: Vec<f64>,
     min_z_foreign: Vec<f64>,
+    min_z_occluded: Vec<f64>,
     /// Each kept point with its scene index, and its cell, while rebuilding.
     scratch_kept: Vec<(Vec3, u32)>,
     scratch_bins: Vec<u32>,
@@ -47,28 +49,29 @@ impl HandFrameGrid {
             ny: 0,
             points: Vec::new(),
             index: Vec::new(),
-            foreign: Vec::new(),
+            kinds: Vec::new(),
             start: Vec::new(),
             min_z: Vec::new(),
             max_z: Vec::new(),
             min_z_foreign: Vec::new(),
+            min_z_occluded: Vec::new(),
             scratch_kept: Vec::new(),
             scratch_bins: Vec::new(),
         }
     }
 
-    /// Re-bins `scene` (world frame) for the hand axes `axes`; `foreign` as in
-    /// [`super::grasp_collision::check_grasp`] (empty: no foreign points). Only
+    /// Re-bins `scene` (world frame) for the hand axes `axes`; `kinds` as in
+    /// [`super::grasp_collision::check_grasp`] (empty: all the object's). Only
     /// points whose hand `(x, y, z)` lie in `window` (lower and upper corners)
     /// are kept: the caller promises that no query depends on the others.
     pub fn rebuild(
         &mut self,
         scene: &[Vec3],
-        foreign: &[bool],
+        kinds: &[PointKind],
         axes: &[Vec3; 3],
         window: ([f64; 3], [f64; 3]),
     ) {
-        self.rebuild_from(scene.len(), foreign, window, |i| to_frame(axes, scene[i]));
+        self.rebuild_from(scene.len(), kinds, window, |i| to_frame(axes, scene[i]));
     }
 
     /// As [`HandFrameGrid::rebuild`], with the hand-frame coordinates of scene
@@ -77,7 +80,7 @@ impl HandFrameGrid {
     pub fn rebuild_from(
         &mut self,
         count: usize,
-        foreign: &[bool],
+        kinds: &[PointKind],
         window: ([f64; 3], [f64; 3]),
         hand: impl Fn(usize) -> Vec3,
     ) {
@@ -142,12 +145,17 @@ impl HandFrameGrid {
         let mut max_z = std::mem::take(&mut self.max_z);
         max_z.clear();
         max_z.resize(cells, f64::NEG_INFINITY);
-        let has_foreign = !foreign.is_empty();
-        self.foreign.clear();
+        let has_foreign = kinds.iter().any(|&k| k >= PointKind::Foreign);
+        let has_occluded = kinds.contains(&PointKind::Occluded);
+        self.kinds.clear();
         self.min_z_foreign.clear();
+        self.min_z_occluded.clear();
         if has_foreign {
-            self.foreign.resize(n, false);
+            self.kinds.resize(n, PointKind::Object);
             self.min_z_foreign.resize(cells, f64::INFINITY);
+        }
+        if has_occluded {
+            self.min_z_occluded.resize(cells, f64::INFINITY);
         }
         // Fill each cell from its start (start[c] is advanced, then restored).
         for (&(q, original), &bin) in kept.iter().zip(&bins) {
@@ -158,9 +166,15 @@ impl HandFrameGrid {
             index[slot] = original;
             min_z[c] = smaller(min_z[c], q[2]);
             max_z[c] = larger(max_z[c], q[2]);
-            if has_foreign && foreign[original as usize] {
-                self.foreign[slot] = true;
-                self.min_z_foreign[c] = self.min_z_foreign[c].min(q[2]);
+            if has_foreign {
+                let kind = kinds[original as usize];
+                self.kinds[slot] = kind;
+                if kind >= PointKind::Foreign {
+                    self.min_z_foreign[c] = self.min_z_foreign[c].min(q[2]);
+                }
+                if kind == PointKind::Occluded {
+                    self.min_z_occluded[c] = self.min_z_occluded[c].min(q[2]);
+                }
             }
         }
         for c in (1..=cells).rev() {
@@ -230,10 +244,16 @@ impl HandFrameGrid {
         Some((cell_index(a.max(0.0)), cell_index(b).min(count - 1)))
     }
 
-    /// Whether any binned point (any foreign point, if `foreign_only`) lies in
-    /// the hand-frame box `b` (absolute hand coordinates, boundary included).
-    pub fn any_in_box(&self, b: &HandBox, foreign_only: bool) -> bool {
-        if foreign_only && self.foreign.is_empty() {
+    /// Whether any binned point of a kind at least `kind` (in the order of
+    /// [`PointKind`]: `Object` counts all) lies in the hand-frame box `b`
+    /// (absolute hand coordinates, boundary included).
+    pub fn any_in_box(&self, b: &HandBox, kind: PointKind) -> bool {
+        let nearest = match kind {
+            PointKind::Object => &self.min_z,
+            PointKind::Foreign => &self.min_z_foreign,
+            PointKind::Occluded => &self.min_z_occluded,
+        };
+        if nearest.is_empty() {
             return false;
         }
         let b = &self.binned_box(b);
@@ -243,11 +263,6 @@ impl HandFrameGrid {
         let Some((iy0, iy1)) = self.range(1, b.lo[1], b.hi[1]) else {
             return false;
         };
-        let nearest = if foreign_only {
-            &self.min_z_foreign
-        } else {
-            &self.min_z
-        };
         for iy in iy0..=iy1 {
             let row = iy * self.nx;
             for c in row + ix0..=row + ix1 {
@@ -256,7 +271,8 @@ impl HandFrameGrid {
                 }
                 let (s, e) = (self.start[c] as usize, self.start[c + 1] as usize);
                 for k in s..e {
-                    if (!foreign_only || self.foreign[k]) && b.contains(self.points[k]) {
+                    let of_kind = kind == PointKind::Object || self.kinds[k] >= kind;
+                    if of_kind && b.contains(self.points[k]) {
                         return true;
                     }
                 }
@@ -395,17 +411,25 @@ impl HandFrameGrid {
         tcp_hand: Vec3,
         check_foreign: bool,
     ) -> Option<Part> {
-        if self.any_in_box(&regions.fingers[0].shifted(tcp_hand), false)
-            || self.any_in_box(&regions.fingers[1].shifted(tcp_hand), false)
-            || self.any_in_box(&regions.fingers_clear[0].shifted(tcp_hand), true)
-            || self.any_in_box(&regions.fingers_clear[1].shifted(tcp_hand), true)
-        {
+        let finger = |f: usize| {
+            self.any_in_box(&regions.fingers[f].shifted(tcp_hand), PointKind::Object)
+                || self.any_in_box(
+                    &regions.fingers_clear[f].shifted(tcp_hand),
+                    PointKind::Foreign,
+                )
+                || self.any_in_box(
+                    &regions.fingers_occluded[f].shifted(tcp_hand),
+                    PointKind::Occluded,
+                )
+        };
+        if finger(0) || finger(1) {
             return Some(Part::Finger);
         }
-        if self.any_in_box(&regions.palm.shifted(tcp_hand), false) {
+        if self.any_in_box(&regions.palm.shifted(tcp_hand), PointKind::Object) {
             return Some(Part::Palm);
         }
-        if check_foreign && self.any_in_box(&regions.between.shifted(tcp_hand), true) {
+        if check_foreign && self.any_in_box(&regions.between.shifted(tcp_hand), PointKind::Foreign)
+        {
             return Some(Part::ForeignBetweenPads);
         }
         None

@@ -23,7 +23,7 @@ pub mod locomo;
 pub mod planner;
 pub mod vec3;
 
-pub use grasp_collision::{check_grasp, CollisionModel, CollisionReport, TablePlane};
+pub use grasp_collision::{check_grasp, CollisionModel, CollisionReport, PointKind, TablePlane};
 pub use grasp_set::Grasp;
 pub use gripper::ParallelJawGripper;
 pub use planner::{plan_grasps, plan_grasps_among, GraspOptions, GraspPlan, PlanStats};

@@ -51,7 +51,7 @@ impl Context<'_> {
             )
         })
         .expect("an approach with contact pairs");
-        grid.rebuild_from(self.scene.len(), self.foreign, window, &hand);
+        grid.rebuild_from(self.scene.len(), self.kinds, window, &hand);
         if let Some(d) = &direct {
             out[0] = self.grasps_of(grid, d);
         }

@@ -25,7 +25,7 @@ use super::grasp_candidates::{
     approach_angle, axis_to_hand, cell_direction, closing_basis, closing_cell_pairs,
     finger_candidates, frame_about,
 };
-use super::grasp_collision::{CollisionModel, HandFrameGrid, TablePlane};
+use super::grasp_collision::{CollisionModel, HandFrameGrid, PointKind, TablePlane};
 use std::hash::BuildHasherDefault;
 
 use super::grasp_set::{merge_and_sort, CellHasher, CellMap, Grasp};
@@ -144,6 +144,7 @@ pub fn plan_grasps_among(
         min_pregrasp_margin: options.min_pregrasp_margin,
         approach_distance: options.approach_distance,
         foreign_clearance: options.foreign_clearance,
+        occluded_clearance: options.occluded_clearance,
         table: options.table.map(|t| TablePlane {
             offset: t.offset + options.table_clearance,
             ..t
@@ -240,8 +241,16 @@ pub fn plan_grasps_among(
             None => Some(i),
         })
         .collect();
-    let foreign: Vec<bool> = scene_object.iter().map(|o| o.is_none()).collect();
-    let any_foreign = foreign.iter().any(|&f| f);
+    let kinds: Vec<PointKind> = near
+        .iter()
+        .zip(&scene_object)
+        .map(|(&i, o)| match o {
+            _ if i >= first_obstacle => PointKind::Occluded,
+            None => PointKind::Foreign,
+            Some(_) => PointKind::Object,
+        })
+        .collect();
+    let any_foreign = scene_object.iter().any(|o| o.is_none());
     let check_foreign = options.reject_foreign_between_pads && any_foreign;
 
     // LoCoMo shifts of the object points (a settled contact can be any), each
@@ -279,9 +288,12 @@ pub fn plan_grasps_among(
         scene: &scene,
         scene_object: &scene_object,
         // Foreign points matter only to the check between the pads and to
-        // the fingers' clearance.
-        foreign: if check_foreign || (any_foreign && options.foreign_clearance > 0.0) {
-            &foreign
+        // the fingers' clearances.
+        kinds: if check_foreign
+            || (any_foreign
+                && (options.foreign_clearance > 0.0 || options.occluded_clearance > 0.0))
+        {
+            &kinds
         } else {
             &[]
         },
@@ -419,8 +431,8 @@ struct Context<'a> {
     width_range: (f64, f64),
     scene: &'a [Vec3],
     scene_object: &'a [Option<usize>],
-    /// Per scene point whether it is foreign; empty when no check reads it.
-    foreign: &'a [bool],
+    /// What each scene point is; empty when no check reads it.
+    kinds: &'a [PointKind],
     check_foreign: bool,
     stability: Stability,
 }

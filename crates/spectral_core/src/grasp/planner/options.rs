@@ -32,6 +32,7 @@ pub struct GraspOptions {
     pub min_pregrasp_margin: f64,
     pub approach_distance: f64,
     pub foreign_clearance: f64,
+    pub occluded_clearance: f64,
     pub table: Option<TablePlane>,
     /// Palm and fingers keep this far above the table (m).
     pub table_clearance: f64,
@@ -68,8 +69,9 @@ impl Default for GraspOptions {
             correlation_threshold: 0.5,
             rotations_about_axis: 24,
             friction: 0.5,
-            slide_step: 0.005,
-            max_slides: 10,
+            // The merge distance: every distinct pose along the pads is tried.
+            slide_step: 0.002,
+            max_slides: 20,
             max_side_slides: 3,
             pad_margin: 0.002,
             palm_clearance: 0.005,
@@ -78,6 +80,8 @@ impl Default for GraspOptions {
             min_pregrasp_margin: 0.002,
             approach_distance: 0.10,
             foreign_clearance: 0.002,
+            // The foreign clearance plus half the 5 mm grid of `unobserved`'s samples.
+            occluded_clearance: 0.0045,
             table: None,
             table_clearance: 0.005,
             reject_foreign_between_pads: true,
