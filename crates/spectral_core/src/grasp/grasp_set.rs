@@ -39,18 +39,26 @@ impl Grasp {
     }
 }
 
-/// A fast hasher for small integer keys (grid cells): multiply-rotate mixing.
+/// A fast hasher for small integer keys (grid cells): each 64-bit word is
+/// mixed in by a multiply-rotate, and the sum is finished with the splitmix64
+/// avalanche, so that the low bits the table indexes by depend on every key bit.
 #[derive(Default, Clone, Copy)]
 pub struct CellHasher(u64);
 
 impl Hasher for CellHasher {
     fn finish(&self) -> u64 {
-        self.0
+        let mut x = self.0;
+        x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        x ^ (x >> 31)
     }
 
     fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(b as u64);
+        // Integer arrays arrive as their bytes: one word per 8 of them.
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(word));
         }
     }
 
@@ -106,15 +114,19 @@ pub fn merge_and_sort(grasps: Vec<Grasp>, distance: f64, angle: f64) -> Vec<Gras
     // Buckets of twice the distance: a ball of that radius meets at most two
     // buckets along each axis, the point's own and the nearer neighbour.
     let size = 2.0 * distance;
-    // What the comparisons read, best first and side by side; buckets hold
-    // the kept grasps' ranks.
-    let frames: Vec<(Vec3, [Vec3; 3])> = order
-        .iter()
-        .map(|&i| (grasps[i as usize].tcp, grasps[i as usize].axes))
-        .collect();
-    let mut buckets: CellMap<[i64; 3], Vec<u32>> = CellMap::default();
-    let mut kept: Vec<u32> = Vec::with_capacity(frames.len());
-    for (r, (tcp, axes)) in frames.iter().enumerate() {
+    // Within a bucket the kept grasps are grouped by a cell of their approach
+    // axis as large as the chord of the angle: a duplicate's axis lies in a
+    // group at most one cell off along each component, so the others are
+    // skipped whole. Each group holds what the comparisons read, side by
+    // side. (Whole buckets, read by rank from one array, took 0.7 s for the
+    // 300000 grasps of a screwdriver, all about its thin shaft; 0.4-0.5 s so.)
+    let chord = (2.0 * (0.5 * angle).sin()).max(1e-6);
+    let axis_cell = |a: Vec3| a.map(|v| (v / chord).floor() as i32);
+    type Group = ([i32; 3], Vec<(Vec3, [Vec3; 3])>);
+    let mut buckets: CellMap<[i64; 3], Vec<Group>> = CellMap::default();
+    let mut kept: Vec<u32> = Vec::with_capacity(order.len());
+    for &i in &order {
+        let (tcp, axes) = (grasps[i as usize].tcp, grasps[i as usize].axes);
         let scaled = tcp.map(|v| v / size);
         let k = scaled.map(|v| v.floor() as i64);
         let side = [0, 1, 2].map(|i| {
@@ -124,26 +136,28 @@ pub fn merge_and_sort(grasps: Vec<Grasp>, distance: f64, angle: f64) -> Vec<Gras
                 1
             }
         });
-        let mut duplicate = false;
-        'search: for corner in 0..8 {
+        let a = axis_cell(axes[2]);
+        let near = |g: &[i32; 3]| (0..3).all(|i| (g[i] - a[i]).abs() <= 1);
+        let duplicate = (0..8).any(|corner| {
             let cell = [0, 1, 2].map(|i| k[i] + if corner >> i & 1 == 1 { side[i] } else { 0 });
-            if let Some(list) = buckets.get(&cell) {
-                for &j in list {
-                    let (o_tcp, o_axes) = &frames[j as usize];
-                    let e = sub(*o_tcp, *tcp);
-                    if e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < d2
-                        && dot(o_axes[2], axes[2]) > cos_approach
-                        && cos_rotation_angle(o_axes, axes) > cos_limit
-                    {
-                        duplicate = true;
-                        break 'search;
-                    }
-                }
-            }
-        }
+            buckets.get(&cell).is_some_and(|groups| {
+                groups.iter().filter(|(g, _)| near(g)).any(|(_, list)| {
+                    list.iter().any(|(o_tcp, o_axes)| {
+                        let e = sub(*o_tcp, tcp);
+                        e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < d2
+                            && dot(o_axes[2], axes[2]) > cos_approach
+                            && cos_rotation_angle(o_axes, &axes) > cos_limit
+                    })
+                })
+            })
+        });
         if !duplicate {
-            buckets.entry(k).or_default().push(r as u32);
-            kept.push(order[r]);
+            let groups = buckets.entry(k).or_default();
+            match groups.iter_mut().find(|(g, _)| *g == a) {
+                Some((_, list)) => list.push((tcp, axes)),
+                None => groups.push((a, vec![(tcp, axes)])),
+            }
+            kept.push(i);
         }
     }
     pick(&kept)
@@ -178,6 +192,64 @@ mod tests {
         let merged = merge_and_sort(set, 0.003, 5f64.to_radians());
         let scores: Vec<f64> = merged.iter().map(|g| g.score).collect();
         assert_eq!(scores, vec![0.9, 0.7, 0.6]);
+    }
+
+    #[test]
+    fn merging_agrees_with_the_greedy_pass_over_all_pairs() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        // A frame turned by the rotation vector `w` (Rodrigues).
+        let turned = |axes: [Vec3; 3], w: Vec3| {
+            let t = dot(w, w).sqrt().max(1e-12);
+            let k = w.map(|v| v / t);
+            axes.map(|a| {
+                let kxa = crate::grasp::vec3::cross(k, a);
+                let ka = dot(k, a);
+                [0, 1, 2].map(|i| a[i] * t.cos() + kxa[i] * t.sin() + k[i] * ka * (1.0 - t.cos()))
+            })
+        };
+        // Clusters of grasps a little apart in position and orientation, with
+        // repeated scores (ties keep their order).
+        let mut set = Vec::new();
+        for _ in 0..300 {
+            let centre = [0, 1, 2].map(|_| rng.gen_range(-0.02..0.02));
+            let base = turned(
+                grasp([0.0; 3], 0.0, 0.0).axes,
+                [0, 1, 2].map(|_| rng.gen_range(-2.0..2.0)),
+            );
+            for _ in 0..8 {
+                let mut g = grasp(
+                    [0, 1, 2].map(|i| centre[i] + rng.gen_range(-0.003..0.003)),
+                    0.0,
+                    (rng.gen_range(0.0..1.0f64) * 20.0).round() / 20.0,
+                );
+                g.axes = turned(base, [0, 1, 2].map(|_| rng.gen_range(-0.08..0.08)));
+                set.push(g);
+            }
+        }
+        let (distance, angle) = (0.002, 5f64.to_radians());
+        let mut order: Vec<usize> = (0..set.len()).collect();
+        order.sort_by(|&a, &b| set[b].score.total_cmp(&set[a].score));
+        let mut kept: Vec<usize> = Vec::new();
+        for &i in &order {
+            let close = |j: &usize| {
+                let e = sub(set[*j].tcp, set[i].tcp);
+                dot(e, e) < distance * distance
+                    && cos_rotation_angle(&set[*j].axes, &set[i].axes) > angle.cos()
+            };
+            if !kept.iter().any(close) {
+                kept.push(i);
+            }
+        }
+        let expected: Vec<Grasp> = kept.iter().map(|&i| set[i].clone()).collect();
+        let merged = merge_and_sort(set, distance, angle);
+        // Many merged, many kept: the comparison means something.
+        assert!(
+            merged.len() < 2300 && merged.len() > 1000,
+            "{}",
+            merged.len()
+        );
+        assert_eq!(merged, expected);
     }
 
     #[test]
