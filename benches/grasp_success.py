@@ -35,7 +35,9 @@ target planned as if perception were perfect (its model surface at its true
 pose, against the true surfaces of the other objects, nothing unobserved).
 Where the estimated row fails and this one succeeds, perception (the pose,
 the scan's coverage, or the unobserved space kept out of) cost the trial;
-where both fail, the planner or the gripper did.
+where both fail, the planner or the gripper did. Below the table, how many
+heap targets the pose estimator reported not found (where the operator would
+be warned before any grasp) and how many of those the grasp lifted anyway.
 """
 
 from __future__ import annotations
@@ -334,6 +336,9 @@ def main() -> None:
             "heap true scene",
         )
     }
+    # Heap targets the pose estimator reported not found (the operator would be
+    # warned before any grasp), and how many of those the grasp still lifted.
+    unfound = {"targets": 0, "lifted": 0}
     start = time.perf_counter()
 
     def record(kind: str, outcome: tuple[bool, bool] | None) -> None:
@@ -394,10 +399,13 @@ def main() -> None:
                 object_tolerance=0.006,
                 occluded=hidden,
             )
-            record(
-                "heap spectgrasp",
-                top_grasp_trial(model, ids, heap.cell, name, grasps, f"heap {seed} target {name}"),
+            outcome = top_grasp_trial(
+                model, ids, heap.cell, name, grasps, f"heap {seed} target {name}"
             )
+            record("heap spectgrasp", outcome)
+            if not found.found:
+                unfound["targets"] += 1
+                unfound["lifted"] += int(outcome is not None and outcome[0])
             base = antipodal_baseline(obj, scan.cloud, rng, occluded=hidden)
             record("heap antipodal", trial(model, ids, heap.cell, name, *base) if base else None)
             true_obj, true_scene = true_surfaces(objects, heap, name)
@@ -417,6 +425,10 @@ def main() -> None:
             f"{kind:22s} {t['trials']:6d} {t['success'] / n:13.0%} {t['collision'] / n:21.0%}"
             f" {t['no grasp']:9d}"
         )
+    print(
+        f"heap targets the pose estimator reported not found: {unfound['targets']} "
+        f"(lifted anyway: {unfound['lifted']})"
+    )
     iso, heap_t = tallies["isolated spectgrasp"], tallies["heap spectgrasp"]
     ok = (
         iso["success"] >= 0.9 * iso["trials"]
