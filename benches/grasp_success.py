@@ -381,7 +381,9 @@ def main() -> None:
         order = sorted(heap.poses(), key=lambda n: -heap.poses()[n][2, 3])[: 1 if args.quick else 2]
         for name in order:
             ref = reference_cloud(objects[name], 20000, seed=0)
-            found = PoseEstimator(ref).estimate(scan.cloud, top_k=3, viewpoints=views)
+            found = PoseEstimator(ref).estimate(
+                scan.cloud, top_k=3, viewpoints=views, crop_band=scan.crop_band
+            )
             # The scan sees each object from one side only, where no two surfaces
             # face each other: plan on the model surface at the estimated pose
             # (above the table) and check collisions against the whole scan.

@@ -262,6 +262,7 @@ class HeapScene:
     truth: dict[str, FloatArray]
     absent: str | None
     settled: bool
+    crop_band: tuple[float, float]
 
 
 def heap_scene(objects: ObjectSet, count: int, seed: int, views: int) -> HeapScene:
@@ -283,6 +284,7 @@ def heap_scene(objects: ObjectSet, count: int, seed: int, views: int) -> HeapSce
         {n: np.asarray(T, dtype=np.float64) for n, T in heap.poses().items()},
         absent,
         heap.settled,
+        scan.crop_band,
     )
 
 
@@ -364,8 +366,10 @@ def run_trial(
     kwargs: dict[str, Any] = {}
     if models.viewpoints_ok[name]:
         kwargs["viewpoints"] = scene.viewpoints
-    if trace and not isinstance(estimator, FakeEstimator):
-        kwargs["keep_raw"] = True
+    if not isinstance(estimator, FakeEstimator):
+        kwargs["crop_band"] = scene.crop_band
+        if trace:
+            kwargs["keep_raw"] = True
     if T_true is not None:
         # How much of the object the scan saw: known before the estimator runs.
         posed = transform(T_true, model.points)

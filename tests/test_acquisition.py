@@ -75,7 +75,11 @@ def test_scene_command_writes_cloud_truth_and_picture(tmp_path: Path) -> None:
     assert (tmp_path / "scene.png").stat().st_size > 10_000
     from spectele import PointCloud
 
-    assert len(PointCloud.read(tmp_path / "cloud.ply")) == truth["points"]
+    cloud = PointCloud.read(tmp_path / "cloud.ply")
+    assert len(cloud) == truth["points"]
+    # The band the scan cropped, for the pose estimator: no point lies in it.
+    lo, hi = truth["crop_band"]
+    assert lo < hi and cloud.points[:, 2].min() > hi
 
 
 @pytest.mark.skipif(not YCB.is_dir(), reason="the YCB development meshes are not present")

@@ -384,6 +384,26 @@ def test_one_camera_view_of_an_isolated_object(objects) -> None:  # type: ignore
     assert add_s(model, result.best.T_scene_model, T_true) < 0.1 * diameter(objects["cracker_box"])
 
 
+def test_the_surface_in_the_scans_crop_band_is_not_expected_in_it(objects) -> None:  # type: ignore[no-untyped-def]
+    # A scan that crops 6 mm above the table drops the bowl's inside bottom,
+    # 3.5 mm up: counted as visible, it would be a miss of the right pose.
+    heap = Heap.standing(objects, "bowl", seed=1)
+    scan = scan_heap(heap.cell, ScanSettings(views=1, table_margin=0.006), seed=1)
+    top = heap.cell.table_top_z
+    assert scan.crop_band == pytest.approx((top, top + 0.006))
+    model = reference_cloud(objects["bowl"], 20000)
+    estimator = st.PoseEstimator(model)
+    views = viewpoints_of(scan.T_world_cameras)
+    blind = estimator.estimate(scan.cloud, viewpoints=views)
+    result = estimator.estimate(scan.cloud, viewpoints=views, crop_band=scan.crop_band)
+    assert result.found
+    assert result.best.score > blind.best.score + 0.05
+    T_true = heap.poses()["bowl"]
+    assert add_s(model, result.best.T_scene_model, T_true) < 0.1 * diameter(objects["bowl"])
+    with pytest.raises(OutOfRangeError, match="crop_band"):
+        estimator.estimate(scan.cloud, viewpoints=views, crop_band=(0.1, 0.0))
+
+
 def test_segment_object_keeps_the_object_and_little_else(objects, heap_scan) -> None:  # type: ignore[no-untyped-def]
     from spectele.cloud_ops import nearest_distances
 

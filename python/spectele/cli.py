@@ -68,11 +68,13 @@ def _pose(args: argparse.Namespace) -> int:
         )
         model = reference_cloud(objects[args.model], 20000, seed=0)
         label = args.model
-    viewpoints = None
+    viewpoints, crop_band = None, None
     if args.truth:
-        cameras = json.loads(Path(args.truth).read_text())["T_world_cameras"]
-        viewpoints = cameras
-    result = PoseEstimator(model).estimate(scene, top_k=5, viewpoints=viewpoints)
+        truth = json.loads(Path(args.truth).read_text())
+        viewpoints, crop_band = truth["T_world_cameras"], truth.get("crop_band")
+    result = PoseEstimator(model).estimate(
+        scene, top_k=5, viewpoints=viewpoints, crop_band=crop_band
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     record = {
@@ -162,7 +164,9 @@ def build_parser() -> argparse.ArgumentParser:
     po.add_argument("--model", required=True, help="object name of the set, or a mesh file")
     po.add_argument("--object-folder", default=None, help="object set folder (default: built-in)")
     po.add_argument(
-        "--truth", default=None, help="ground_truth.json of the scene, for its camera positions"
+        "--truth",
+        default=None,
+        help="ground_truth.json of the scene, for its camera poses and crop height",
     )
     po.add_argument("--out", default="out/pose", help="output folder (default out/pose)")
     po.set_defaults(handler=_pose)

@@ -20,9 +20,12 @@ impl DepthMaps {
     /// field of view has the tangents `tan_half_fov` (horizontal, vertical),
     /// or positions (V, 3) that see all around. With `stereo_baseline` > 0
     /// each pose is a stereo camera whose second view sits that far along
-    /// its x axis (a point is seen when both views see it).
+    /// its x axis (a point is seen when both views see it). With `crop_band`
+    /// `(lo, hi)`, the scan kept no point at world heights (z) in `[lo, hi)`
+    /// (from the table top up): no posed model point there is visible, and
+    /// every point below it, in the table, is.
     #[new]
-    #[pyo3(signature = (scene_points, cameras, pixel, tan_half_fov, stereo_baseline = 0.0))]
+    #[pyo3(signature = (scene_points, cameras, pixel, tan_half_fov, stereo_baseline = 0.0, crop_band = None))]
     fn new(
         py: Python<'_>,
         scene_points: PyReadonlyArray2<'_, f64>,
@@ -30,6 +33,7 @@ impl DepthMaps {
         pixel: f64,
         tan_half_fov: (f64, f64),
         stereo_baseline: f64,
+        crop_band: Option<(f64, f64)>,
     ) -> PyResult<Self> {
         let points = triples(py, &scene_points, "scene points")?;
         let cameras = camera_list(
@@ -38,7 +42,13 @@ impl DepthMaps {
             [tan_half_fov.0, tan_half_fov.1],
             stereo_baseline,
         )?;
-        let inner = run_released(py, || CoreDepthMaps::new(&points, &cameras, pixel))?;
+        let inner = run_released(py, || {
+            let maps = CoreDepthMaps::new(&points, &cameras, pixel)?;
+            match crop_band {
+                Some((lo, hi)) => maps.with_crop_band(lo, hi),
+                None => Ok(maps),
+            }
+        })?;
         Ok(Self { inner })
     }
 

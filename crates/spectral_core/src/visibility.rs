@@ -82,6 +82,8 @@ pub struct DepthMaps {
     /// One entry per camera: the views that must all see a point (two for a
     /// stereo camera).
     cameras: Vec<Vec<Frame>>,
+    /// World heights where the scan kept no point (see [`DepthMaps::with_crop_band`]).
+    crop_band: Option<(f64, f64)>,
 }
 
 impl DepthMaps {
@@ -118,7 +120,32 @@ impl DepthMaps {
                     .collect::<Result<Vec<_>>>()
             })
             .collect::<Result<Vec<_>>>()?;
-        Ok(Self { pixel, cameras })
+        Ok(Self {
+            pixel,
+            cameras,
+            crop_band: None,
+        })
+    }
+
+    /// The same maps for a scan that kept no point in the band of world
+    /// heights `[lo, hi)` (m, along z), as a scan that crops the table drops
+    /// the surfaces just above it (`lo` the table top, less a slack): posed
+    /// model points in the band are not visible, for no camera could have
+    /// recorded them, and points below it, inside the table, all are (the
+    /// scene holds nothing there to explain them, so a pose sunk into the
+    /// table scores the less).
+    pub fn with_crop_band(self, lo: f64, hi: f64) -> Result<Self> {
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return Err(SpectralError::OutOfRange {
+                what: "crop band",
+                accepted: "finite heights lo <= hi (m)".into(),
+                got: format!("[{lo}, {hi})"),
+            });
+        }
+        Ok(Self {
+            crop_band: Some((lo, hi)),
+            ..self
+        })
     }
 
     /// Which of the posed model's points (scene frame, with unit normals) some
@@ -141,6 +168,15 @@ impl DepthMaps {
             }
             for (v, seen) in visible.iter_mut().zip(&by_camera) {
                 *v |= *seen;
+            }
+        }
+        if let Some((lo, hi)) = self.crop_band {
+            for (v, p) in visible.iter_mut().zip(points) {
+                if p[2] < lo {
+                    *v = true;
+                } else if p[2] < hi {
+                    *v = false;
+                }
             }
         }
         visible
@@ -619,5 +655,47 @@ mod tests {
         let and: Vec<bool> = left.iter().zip(&right).map(|(a, b)| *a && *b).collect();
         assert_eq!(both, and);
         assert!(left != right, "the two views differ in this scene");
+    }
+
+    #[test]
+    fn nothing_in_the_crop_band_is_visible() {
+        // A camera above a gently sloping patch sees all of it; a crop band
+        // across the middle hides that strip and nothing else. Facing away
+        // from the camera, only the part below the band is visible.
+        let model: Vec<[f64; 3]> = (0..400)
+            .map(|i| {
+                [
+                    0.002 * (i % 20) as f64,
+                    0.002 * (i / 20) as f64,
+                    0.0001 * (i / 20) as f64,
+                ]
+            })
+            .collect();
+        let normals = vec![[0.0, 0.0, 1.0]; model.len()];
+        let camera = [Camera::Position([0.02, 0.02, 0.5])];
+        let maps = DepthMaps::new(&model, &camera, 0.002).unwrap();
+        let all = maps.visible(&model, &normals, 0.004);
+        assert!(all.iter().all(|&v| v));
+        let (lo, hi) = (0.0005, 0.0012);
+        let cropped = maps
+            .with_crop_band(lo, hi)
+            .unwrap()
+            .visible(&model, &normals, 0.004);
+        for (p, v) in model.iter().zip(&cropped) {
+            assert_eq!(*v, p[2] < lo || p[2] >= hi, "{p:?}");
+        }
+        assert!(cropped.iter().filter(|&&v| !v).count() >= 100);
+        let down = vec![[0.0, 0.0, -1.0]; model.len()];
+        let maps = DepthMaps::new(&model, &camera, 0.002).unwrap();
+        let sunk = maps
+            .with_crop_band(lo, hi)
+            .unwrap()
+            .visible(&model, &down, 0.004);
+        for (p, v) in model.iter().zip(&sunk) {
+            assert_eq!(*v, p[2] < lo, "{p:?}");
+        }
+        let maps = DepthMaps::new(&model, &camera, 0.002).unwrap();
+        assert!(maps.clone().with_crop_band(f64::NAN, 0.0).is_err());
+        assert!(maps.with_crop_band(0.1, 0.0).is_err());
     }
 }

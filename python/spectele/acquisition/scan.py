@@ -52,6 +52,9 @@ class Scan:
     T_world_cameras: list[FloatArray]
     seconds: dict[str, float]
     """Wall time per stage."""
+    crop_band: tuple[float, float]
+    """World heights (z) ``(lo, hi)`` where the cloud holds no point: from the
+    table top to the crop margin above it (the pose estimator's ``crop_band``)."""
 
 
 def crop_to_heap(cell: Cell, frame: DepthFrame, table_margin: float) -> NDArray[np.bool_]:
@@ -113,4 +116,5 @@ def scan_heap(
     k = min(settings.normal_neighbours, len(down))
     normals = estimate_normals(down, np.array(origins), down_views, k=max(3, k))
     seconds["normals"] = time.perf_counter() - start
-    return Scan(PointCloud(down, normals, down_views), list(viewpoints), seconds)
+    band = (cell.table_top_z, cell.table_top_z + settings.table_margin)
+    return Scan(PointCloud(down, normals, down_views), list(viewpoints), seconds, band)

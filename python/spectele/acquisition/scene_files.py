@@ -32,6 +32,7 @@ def write_scene(out: Path, objects: ObjectSet, heap: Heap, scan: Scan) -> dict[s
         ],
         "removed": list(heap.removed),
         "T_world_cameras": [T.tolist() for T in scan.T_world_cameras],
+        "crop_band": list(scan.crop_band),
         "points": len(scan.cloud),
     }
     paths["truth"].write_text(json.dumps(truth, indent=2))

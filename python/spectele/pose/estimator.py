@@ -336,6 +336,7 @@ class PoseEstimator:
         top_k: int = 5,
         viewpoints: ArrayLike | None = None,
         keep_raw: bool = False,
+        crop_band: tuple[float, float] | None = None,
     ) -> PoseResult:
         """Poses of the model in ``scene`` (world frame), best first.
 
@@ -345,7 +346,13 @@ class PoseEstimator:
         estimator's ``field_of_view_deg``), or only their positions (V, 3), then
         with an unlimited field of view. Without them one camera above the scene
         is assumed. ``keep_raw`` keeps the raw poses in the result
-        (:class:`RawCandidates`).
+        (:class:`RawCandidates`). ``crop_band``: the world heights (z) ``(lo,
+        hi)`` where the scan kept no point, as a scan that crops the table
+        drops what lies just above it: from the table top to the crop height
+        (:attr:`spectele.acquisition.Scan.crop_band`). The model's surface
+        there is not expected in the scene (nor, within the inlier distance,
+        below it); deeper, in the table, all of it counts against the pose.
+        Without it the whole surface the cameras face is expected.
         """
         import time
 
@@ -353,6 +360,14 @@ class PoseEstimator:
             raise ShapeError(f"scene must be a spectele.PointCloud, got {type(scene).__name__}")
         if top_k < 1:
             raise OutOfRangeError(f"top_k must be at least 1, got {top_k}")
+        band = None
+        if crop_band is not None:
+            lo, hi = (float(v) for v in crop_band)
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+                raise OutOfRangeError(
+                    f"crop_band must be finite heights (lo, hi) with lo <= hi (m), got {crop_band}"
+                )
+            band = (lo - EXPLAINED_DISTANCE, hi)
         if np.ptp(scene.points, axis=0).max() < self.search_voxel:
             raise EmptyInputError(
                 f"the scene spans less than one search voxel ({self.search_voxel} m)"
@@ -411,6 +426,7 @@ class PoseEstimator:
             depth_map_pixel(scene.points, cameras, self.voxel_size),
             self._tan_half_fov,
             self.stereo_baseline,
+            band,
         )
         # The quick fitness is the score at the raw pose, against the scene at
         # the search resolution. It judges only what the cameras could see: in
@@ -421,7 +437,7 @@ class PoseEstimator:
         if viewpoints is None:
             around = self._all_around(scene)
             pixel = depth_map_pixel(scene.points, around, self.voxel_size)
-            quick_maps = _core.DepthMaps(scene.points, around, pixel, self._tan_half_fov, 0.0)
+            quick_maps = _core.DepthMaps(scene.points, around, pixel, self._tan_half_fov, 0.0, band)
         coarse_index = _core.SceneIndex(coarse_scene, coarse_normals)
         quick = self._quick_score(coarse_index, quick_maps, placed)
         # The refined are the first of by_both, with the best by fitness alone
