@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,8 +12,10 @@ from spectele import _core
 from spectele.acquisition import ScanSettings, scan_heap
 from spectele.cell import Heap
 from spectele.errors import EmptyInputError, OutOfRangeError, ShapeError
-from spectele.objects import default_objects, diameter, reference_cloud
+from spectele.objects import default_objects, diameter, load_object_folder, reference_cloud
 from spectele.pose import viewpoints_of
+
+YCB = Path(__file__).resolve().parents[2] / "shared" / "data" / "ycb"
 
 
 def rotation_error_deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -382,6 +385,23 @@ def test_one_camera_view_of_an_isolated_object(objects) -> None:  # type: ignore
     T_true = heap.poses()["cracker_box"]
     assert result.found
     assert add_s(model, result.best.T_scene_model, T_true) < 0.1 * diameter(objects["cracker_box"])
+
+
+@pytest.mark.skipif(not YCB.is_dir(), reason="the YCB development meshes are not present")
+def test_a_bowl_in_a_heap_seen_by_one_camera_is_found() -> None:
+    # The bowl lies tilted among five other YCB objects; its right raw poses
+    # start about a centimetre off, and eight coarse ICP steps left them 3-8
+    # mm short, where the scene past the posed rim zeroed their score.
+    objects = load_object_folder(YCB)
+    heap = Heap.generate(objects, count=6, seed=1)
+    scan = scan_heap(heap.cell, ScanSettings(views=1), seed=1)
+    model = reference_cloud(objects["bowl"], 20000, seed=0)
+    result = st.PoseEstimator(model).estimate(
+        scan.cloud, viewpoints=viewpoints_of(scan.T_world_cameras), crop_band=scan.crop_band
+    )
+    assert result.found, result.warning
+    T_true = heap.poses()["bowl"]
+    assert add_s(model, result.best.T_scene_model, T_true) < 0.1 * diameter(objects["bowl"])
 
 
 def test_the_surface_in_the_scans_crop_band_is_not_expected_in_it(objects) -> None:  # type: ignore[no-untyped-def]

@@ -119,7 +119,10 @@ QUICK_ONLY_REFINEMENTS = 2
 #: FINE_REFINEMENTS best of them by a score LENIENT_FACTOR times as tolerant.
 #: With the default refinements that is all of them: the lenient score after
 #: the coarse ICP can rank a right pose fourth (a mug in a simulated heap).
-COARSE_ICP_ITERATIONS = 8
+#: ICP stops where it converges; a raw pose a centimetre off in clutter can
+#: take more than 8 steps (the YCB bowl of one-view heaps 1 and 3 of
+#: benches/pose_accuracy.py stopped 3-8 mm short and went unfound).
+COARSE_ICP_ITERATIONS = 30
 FINE_ICP_ITERATIONS = 20
 FINE_REFINEMENTS = 8
 LENIENT_FACTOR = 1.5
