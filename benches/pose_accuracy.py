@@ -297,6 +297,9 @@ class Trial:
     views: int
     found: bool = False
     score: float | None = None
+    # Share of the whole model the best pose explains, seen or not (the
+    # evidence behind its score; None where the estimator gives none).
+    explained_share: float | None = None
     candidates: int = 0
     seconds: float = 0.0
     # The estimator's own split of its time (PoseResult.seconds), by stage.
@@ -393,6 +396,8 @@ def run_trial(
     best = result.best if result.candidates else None
     if best is not None:
         trial.score = float(best.score)
+        share = getattr(best, "explained_share", None)
+        trial.explained_share = None if share is None else float(share)
     if T_true is None:
         return trial
     limit = ADD_S_FRACTION * models.diameters[name]

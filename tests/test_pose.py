@@ -125,6 +125,20 @@ def test_an_absent_object_is_reported_absent(objects, heap_scan) -> None:  # typ
     assert result.warning and "not found" in result.warning
 
 
+def test_a_pose_hiding_almost_all_of_the_model_does_not_say_it_is_there(objects) -> None:  # type: ignore[no-untyped-def]
+    # No bowl is in this heap; seen from one camera, a bowl posed inside it
+    # shows only a sliver, which the scan explains fully (score 1.0).
+    heap = Heap.generate(objects, count=6, seed=5)
+    assert "bowl" not in heap.names
+    scan = scan_heap(heap.cell, ScanSettings(views=1), seed=5)
+    estimator = st.PoseEstimator(reference_cloud(objects["bowl"], 20000, seed=0))
+    result = estimator.estimate(
+        scan.cloud, viewpoints=viewpoints_of(scan.T_world_cameras), crop_band=scan.crop_band
+    )
+    assert not result.found
+    assert result.warning and "not found" in result.warning
+
+
 def test_pruned_raw_ranking_begins_as_the_full_one(objects, heap_scan) -> None:  # type: ignore[no-untyped-def]
     # The overhang test of the raw ranking stops early without keep_raw: the
     # poses refined, and so every result, must be those of the full ranking.

@@ -160,6 +160,11 @@ TIE_BREAK_WEIGHT = 0.05
 #: dozen explained points are too little evidence to outrank a pose showing
 #: a third of the model at a slightly lower score.
 MIN_EXPLAINED_SHARE = 0.05
+#: Nor does such a pose say the object is there, however well it scores: on
+#: one-view heaps of benches/pose_accuracy.py two absent objects (a bowl and
+#: a screwdriver) were posed almost wholly hidden, explaining 1.2% and 2.8%
+#: of the model, while the right poses found explained 7.5% and more.
+MIN_FOUND_SHARE = 0.05
 #: Past a model point's edge, the model must go on flat this far (m) back for
 #: its face to count as continued by overhanging scene surface: a thin shaft
 #: or a rim has no face a neighbour flush with it could continue.
@@ -489,11 +494,18 @@ class PoseEstimator:
                 f"object not found: the best pose explains {100 * best.score:.0f}% of the "
                 f"model's visible surface (at least {100 * self.presence_threshold:.0f}% needed)"
             )
-        elif not found:
+        elif best.rmse > self.max_rmse:
             warning = (
                 f"object not found: the best pose explains {100 * best.score:.0f}% of the "
                 f"model's visible surface, but fits the scan with a residual of "
                 f"{1e3 * best.rmse:.1f} mm (at most {1e3 * self.max_rmse:.1f} mm for a right pose)"
+            )
+        elif not found:
+            warning = (
+                f"object not found: the best pose explains {100 * best.score:.0f}% of the "
+                f"model's visible surface, but that is {100 * best.explained_share:.1f}% of "
+                f"the whole model, the rest hidden in the heap (at least "
+                f"{100 * MIN_FOUND_SHARE:.0f}% needed)"
             )
         kept_raw = (
             RawCandidates(placed, by_both, np.asarray([*order, *looked], dtype=np.intp))
@@ -658,7 +670,11 @@ class PoseEstimator:
 
     def _found(self, candidate: PoseCandidate) -> bool:
         """Whether a pose says the object is there."""
-        return candidate.score >= self.presence_threshold and candidate.rmse <= self.max_rmse
+        return (
+            candidate.score >= self.presence_threshold
+            and candidate.rmse <= self.max_rmse
+            and candidate.explained_share >= MIN_FOUND_SHARE
+        )
 
     def _rod_variants(
         self, coarse_index: _core.SceneIndex, maps: _core.DepthMaps, T: FloatArray
