@@ -160,11 +160,13 @@ TIE_BREAK_WEIGHT = 0.05
 #: dozen explained points are too little evidence to outrank a pose showing
 #: a third of the model at a slightly lower score.
 MIN_EXPLAINED_SHARE = 0.05
-#: Nor does such a pose say the object is there, however well it scores: on
-#: one-view heaps of benches/pose_accuracy.py two absent objects (a bowl and
-#: a screwdriver) were posed almost wholly hidden, explaining 1.2% and 2.8%
-#: of the model, while the right poses found explained 7.5% and more.
-MIN_FOUND_SHARE = 0.05
+#: Nor does a pose under this share say the object is there, however well it
+#: scores: on one-view heaps of benches/pose_accuracy.py two absent objects
+#: (a bowl and a screwdriver) were posed almost wholly hidden, explaining 1.2%
+#: and 2.8% of the model, while the right poses found there explained 6.4%
+#: and more, and a right pose of a pitcher (a big model) in a heap of
+#: benches/grasp_success.py 3.7%.
+MIN_FOUND_SHARE = 0.03
 #: Past a model point's edge, the model must go on flat this far (m) back for
 #: its face to count as continued by overhanging scene surface: a thin shaft
 #: or a rim has no face a neighbour flush with it could continue.
