@@ -678,6 +678,7 @@ mod tests {
         assert!(all.iter().all(|&v| v));
         let (lo, hi) = (0.0005, 0.0012);
         let cropped = maps
+            .clone()
             .with_crop_band(lo, hi)
             .unwrap()
             .visible(&model, &normals, 0.004);
@@ -686,15 +687,14 @@ mod tests {
         }
         assert!(cropped.iter().filter(|&&v| !v).count() >= 100);
         let down = vec![[0.0, 0.0, -1.0]; model.len()];
-        let maps = DepthMaps::new(&model, &camera, 0.002).unwrap();
         let sunk = maps
+            .clone()
             .with_crop_band(lo, hi)
             .unwrap()
             .visible(&model, &down, 0.004);
         for (p, v) in model.iter().zip(&sunk) {
             assert_eq!(*v, p[2] < lo, "{p:?}");
         }
-        let maps = DepthMaps::new(&model, &camera, 0.002).unwrap();
         assert!(maps.clone().with_crop_band(f64::NAN, 0.0).is_err());
         assert!(maps.with_crop_band(0.1, 0.0).is_err());
     }
