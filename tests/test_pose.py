@@ -139,6 +139,21 @@ def test_a_pose_hiding_almost_all_of_the_model_does_not_say_it_is_there(objects)
     assert result.warning and "not found" in result.warning
 
 
+def test_a_weakly_found_wrong_pose_gives_way_to_a_better_one_further_down(objects) -> None:  # type: ignore[no-untyped-def]
+    # The tuna can lies half hidden in this heap; the first refinement finds a
+    # wrong pose scoring 0.874, and the right raw pose ranks 32nd.
+    heap = Heap.generate(objects, count=6, seed=2)
+    scan = scan_heap(heap.cell, seed=2)
+    model = reference_cloud(objects["tuna_fish_can"], 20000, seed=0)
+    result = st.PoseEstimator(model).estimate(
+        scan.cloud, viewpoints=viewpoints_of(scan.T_world_cameras), crop_band=scan.crop_band
+    )
+    assert result.found, result.warning
+    T_true = heap.poses()["tuna_fish_can"]
+    error = add_s(model, result.best.T_scene_model, T_true)
+    assert error < 0.1 * diameter(objects["tuna_fish_can"])
+
+
 def test_pruned_raw_ranking_begins_as_the_full_one(objects, heap_scan) -> None:  # type: ignore[no-untyped-def]
     # The overhang test of the raw ranking stops early without keep_raw: the
     # poses refined, and so every result, must be those of the full ranking.

@@ -27,9 +27,10 @@ paper's section "Object 3D pose estimation"), refined and scored.
    point-to-plane ICP cannot see: the poses that would be found and best but
    for it are moved as far as the overhanging surface says; the moved pose,
    or the moved pose refined again, is kept if it then scores better.
-6. Where no refined pose says the object is there, the next raw poses down
-   the ranking are refined too, and their best is taken if it scores well
-   above the presence threshold.
+6. Where no refined pose says the object is there, or the best says so
+   only weakly, the next raw poses down the ranking are refined too, and
+   their best is taken if it scores well above the presence threshold and
+   ranks before the first refinement's best.
 """
 
 from __future__ import annotations
@@ -179,6 +180,11 @@ FACE_DEPTH = 0.008
 #: wrong poses scoring 0.75-0.84.
 SECOND_LOOK = 32
 SECOND_LOOK_MARGIN = 0.11
+#: A found pose scoring under this gets the second look too, and gives way to
+#: a pose of it that ranks better. On the simulated heaps of
+#: benches/pose_accuracy.py (seeds 0-19) five present objects were found at
+#: wrong poses scoring 0.77-0.87, while 9 of 217 right poses scored under 0.9.
+CONFIDENT_SCORE = 0.9
 
 
 @dataclass(frozen=True)
@@ -470,7 +476,7 @@ class PoseEstimator:
         index = _core.SceneIndex(scene.points, scene.normals)
         candidates = self._refine(index, maps, raw, np.asarray(order), deltas)
         looked: list[int] = []
-        if not self._found(candidates[0]):
+        if not self._found(candidates[0]) or candidates[0].score < CONFIDENT_SCORE:
             second, looked = self._second_look(
                 (coarse_index, quick_maps),
                 (index, maps),
@@ -531,9 +537,10 @@ class PoseEstimator:
         ``refined``, refined, best first, with their indices in ``placed``.
 
         For when the first refinement finds no pose that says the object is
-        there: in clutter the right raw pose can rank a few tens down (on the
-        simulated heaps of benches/pose_accuracy.py, 8th to 35th for most of
-        those missed). Only estimates that find nothing pay for it."""
+        there, or one scoring under CONFIDENT_SCORE: in clutter the right raw
+        pose can rank a few tens down (on the simulated heaps of
+        benches/pose_accuracy.py, 8th to 35th for most of those missed). Only
+        estimates that find nothing, or little, pay for it."""
         coarse_index, quick_maps = coarse
         wanted = len(refined) + SECOND_LOOK
         ranked = self._rank_raw(coarse_index, placed, unpenalised, wanted)
