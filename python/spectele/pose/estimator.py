@@ -496,25 +496,7 @@ class PoseEstimator:
         seconds["refinement"] = time.perf_counter() - start
         best = candidates[0]
         found = self._found(best)
-        warning = None
-        if best.score < self.presence_threshold:
-            warning = (
-                f"object not found: the best pose explains {100 * best.score:.0f}% of the "
-                f"model's visible surface (at least {100 * self.presence_threshold:.0f}% needed)"
-            )
-        elif best.rmse > self.max_rmse:
-            warning = (
-                f"object not found: the best pose explains {100 * best.score:.0f}% of the "
-                f"model's visible surface, but fits the scan with a residual of "
-                f"{1e3 * best.rmse:.1f} mm (at most {1e3 * self.max_rmse:.1f} mm for a right pose)"
-            )
-        elif not found:
-            warning = (
-                f"object not found: the best pose explains {100 * best.score:.0f}% of the "
-                f"model's visible surface, but that is {100 * best.explained_share:.1f}% of "
-                f"the whole model, the rest hidden in the heap (at least "
-                f"{100 * MIN_FOUND_SHARE:.0f}% needed)"
-            )
+        warning = None if found else self._not_found_warning(best)
         kept_raw = (
             RawCandidates(placed, by_both, np.asarray([*order, *looked], dtype=np.intp))
             if keep_raw
@@ -676,6 +658,25 @@ class PoseEstimator:
         """What refined poses sort by: poses that fit the scan loosely (or
         found nothing to pair with) last, then by their rank key."""
         return (candidate.rmse <= self.max_rmse, candidate.rank_key)
+
+    def _not_found_warning(self, best: PoseCandidate) -> str:
+        """Why ``best`` does not say the object is there, for the operator:
+        the first of the tests of ``_found`` it fails."""
+        explains = (
+            f"object not found: the best pose explains {100 * best.score:.0f}% of the "
+            f"model's visible surface"
+        )
+        if best.score < self.presence_threshold:
+            return f"{explains} (at least {100 * self.presence_threshold:.0f}% needed)"
+        if best.rmse > self.max_rmse:
+            return (
+                f"{explains}, but fits the scan with a residual of {1e3 * best.rmse:.1f} mm "
+                f"(at most {1e3 * self.max_rmse:.1f} mm for a right pose)"
+            )
+        return (
+            f"{explains}, but that is {100 * best.explained_share:.1f}% of the whole model, "
+            f"the rest hidden in the heap (at least {100 * MIN_FOUND_SHARE:.0f}% needed)"
+        )
 
     def _found(self, candidate: PoseCandidate) -> bool:
         """Whether a pose says the object is there."""
