@@ -7,7 +7,8 @@
 //! - [`locomo`]: the local contact moment match of object and pads.
 //! - [`grasp_collision`]: palm, fingers and their sweeps against scene and table.
 //! - [`hand_frame_grid`]: the scene binned in the hand frame for the fast queries.
-//! - [`grasp_set`]: grasps and the merging of near-duplicates.
+//! - [`grasp_set`]: grasps as the planner returns them.
+//! - [`grasp_merge`]: the merging of near-duplicate grasps.
 //! - [`planner`]: the pipeline, [`planner::plan_grasps`].
 
 // Small fixed-size loops over coordinates read best with indices.
@@ -16,6 +17,7 @@
 pub mod force_closure;
 pub mod grasp_candidates;
 pub mod grasp_collision;
+pub mod grasp_merge;
 pub mod grasp_set;
 pub mod gripper;
 pub mod hand_frame_grid;

@@ -28,7 +28,8 @@ use super::grasp_candidates::{
 use super::grasp_collision::{CollisionModel, HandFrameGrid, PointKind, TablePlane};
 use std::hash::BuildHasherDefault;
 
-use super::grasp_set::{merge_and_sort, CellHasher, CellMap, Grasp};
+use super::grasp_merge::merge_and_sort;
+use super::grasp_set::{CellHasher, CellMap, Grasp};
 use super::gripper::ParallelJawGripper;
 use super::locomo::{LazySurfaceShifts, PadShifts};
 use super::vec3::{from_frame, Vec3};
