@@ -194,3 +194,51 @@ fn fingers_keep_each_kind_of_point_at_its_own_clearance() {
         }
     }
 }
+
+#[test]
+fn a_grid_binned_within_a_window_answers_as_the_whole_grid_inside_it() {
+    use spectral_core::grasp::gripper::HandBox;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut whole, mut part) = (HandFrameGrid::new(0.004), HandFrameGrid::new(0.004));
+    let (mut found, mut total) = (0, 0);
+    for _ in 0..10 {
+        let scene: Vec<[f64; 3]> = (0..3000)
+            .map(|_| [0, 1, 2].map(|_| rng.gen_range(-0.08..0.08)))
+            .collect();
+        let axes = orientations_about(normalize([0.3, -0.5, 0.8]), 5)[rng.gen_range(0..5)];
+        let lo: [f64; 3] = [0, 1, 2].map(|_| rng.gen_range(-0.09..0.0));
+        let hi: [f64; 3] = [0, 1, 2].map(|k| lo[k] + rng.gen_range(0.03..0.12));
+        whole.rebuild(&scene, &[], &axes, HandFrameGrid::everything());
+        part.rebuild(&scene, &[], &axes, (lo, hi));
+        for _ in 0..100 {
+            // A box inside the window.
+            let a: [f64; 3] = [0, 1, 2].map(|k| rng.gen_range(lo[k]..hi[k]));
+            let b: [f64; 3] = [0, 1, 2].map(|k| rng.gen_range(a[k]..=hi[k]));
+            let query = HandBox { lo: a, hi: b };
+            let (mut w, mut p) = (Vec::new(), Vec::new());
+            whole.points_in_box(&query, &mut w);
+            part.points_in_box(&query, &mut p);
+            w.sort_by_key(|e| e.1);
+            p.sort_by_key(|e| e.1);
+            assert_eq!(w, p);
+            found += !w.is_empty() as usize;
+            total += 1;
+            for largest in [true, false] {
+                let (e_w, e_p) = (
+                    whole.extreme_y(&query, largest),
+                    part.extreme_y(&query, largest),
+                );
+                assert_eq!(e_w.map(|e| e.0[1]), e_p.map(|e| e.0[1]));
+            }
+            // The nearest point above a floor, where it lies in the window.
+            let near_w = whole.nearest_z([a[0], a[1]], [b[0], b[1]], a[2]);
+            let near_p = part.nearest_z([a[0], a[1]], [b[0], b[1]], a[2]);
+            if near_w <= hi[2] {
+                assert_eq!(near_w, near_p);
+            } else {
+                assert!(near_p > hi[2]);
+            }
+        }
+    }
+    assert!(found > total / 4 && found < total, "{found} of {total}");
+}

@@ -32,9 +32,8 @@ pub struct HandFrameGrid {
     max_z: Vec<f64>,
     min_z_foreign: Vec<f64>,
     min_z_occluded: Vec<f64>,
-    /// Each kept point with its scene index, and its cell, while rebuilding.
-    scratch_kept: Vec<(Vec3, u32)>,
-    scratch_bins: Vec<u32>,
+    /// Each kept point's scene index and cell, while rebuilding.
+    scratch_kept: Vec<(u32, u32)>,
 }
 
 impl HandFrameGrid {
@@ -56,7 +55,6 @@ impl HandFrameGrid {
             min_z_foreign: Vec::new(),
             min_z_occluded: Vec::new(),
             scratch_kept: Vec::new(),
-            scratch_bins: Vec::new(),
         }
     }
 
@@ -86,27 +84,28 @@ impl HandFrameGrid {
     ) {
         let (wlo, whi) = window;
         self.mirrored = false;
-        // The loops work on local vectors (taken from the grid and put back),
-        // which the compiler keeps in registers.
-        let mut kept = std::mem::take(&mut self.scratch_kept);
-        kept.clear();
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for i in 0..count {
-            let q = hand(i);
-            let outside = (q[0] < wlo[0]) | (q[0] > whi[0]) | (q[1] < wlo[1]) | (q[1] > whi[1]);
-            if outside | (q[2] < wlo[2]) | (q[2] > whi[2]) {
-                continue;
+        let inside = |q: Vec3| {
+            let across = (q[0] >= wlo[0]) & (q[0] <= whi[0]) & (q[1] >= wlo[1]) & (q[1] <= whi[1]);
+            across & (q[2] >= wlo[2]) & (q[2] <= whi[2])
+        };
+        // The grid spans the window across the approach axis where it is
+        // bounded and not much larger than the points need (the planner's
+        // are), so that each point is binned as it is first seen; else the
+        // kept points' extent, found by a first pass.
+        let (mut lo, mut hi) = ([wlo[0], wlo[1]], [whi[0], whi[1]]);
+        let span = |k: usize| (hi[k] - lo[k]) * self.inverse_cell + 1.0;
+        let bounded = lo.iter().chain(&hi).all(|v| v.is_finite());
+        if !(bounded && span(0) * span(1) <= (4 * count + 4096) as f64) {
+            (lo, hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for q in (0..count).map(&hand).filter(|&q| inside(q)) {
+                for k in 0..2 {
+                    lo[k] = smaller(lo[k], q[k]);
+                    hi[k] = larger(hi[k], q[k]);
+                }
             }
-            for k in 0..2 {
-                lo[k] = smaller(lo[k], q[k]);
-                hi[k] = larger(hi[k], q[k]);
+            if lo[0] > hi[0] {
+                (lo, hi) = ([0.0; 2], [0.0; 2]);
             }
-            kept.push((q, i as u32));
-        }
-        let n = kept.len();
-        if n == 0 {
-            lo = [0.0; 2];
-            hi = [0.0; 2];
         }
         self.origin = lo;
         let (nx, ny) = (
@@ -115,19 +114,27 @@ impl HandFrameGrid {
         );
         (self.nx, self.ny) = (nx, ny);
         let cells = nx * ny;
+        // The loops work on local vectors (taken from the grid and put back),
+        // which the compiler keeps in registers.
         let mut start = std::mem::take(&mut self.start);
         start.clear();
         start.resize(cells + 1, 0);
-        // The cell of each kept point, computed once.
-        let mut bins = std::mem::take(&mut self.scratch_bins);
-        bins.clear();
-        bins.extend(kept.iter().map(|(q, _)| {
+        // Each kept point's scene index and cell, written for every point and
+        // advanced past only for the kept ones (no branch to mispredict).
+        let mut kept = std::mem::take(&mut self.scratch_kept);
+        if kept.len() < count {
+            kept.resize(count, (0, 0));
+        }
+        let mut n = 0;
+        for i in 0..count {
+            let q = hand(i);
             let ix = self.cell_along(q[0] - lo[0]).min(nx - 1);
             let iy = self.cell_along(q[1] - lo[1]).min(ny - 1);
-            (iy * nx + ix) as u32
-        }));
-        for &c in &bins {
-            start[c as usize + 1] += 1;
+            let c = (iy * nx + ix) as u32;
+            kept[n] = (i as u32, c);
+            let keep = inside(q);
+            start[c as usize + 1] += keep as u32;
+            n += keep as usize;
         }
         for c in 0..cells {
             start[c + 1] += start[c];
@@ -157,8 +164,10 @@ impl HandFrameGrid {
         if has_occluded {
             self.min_z_occluded.resize(cells, f64::INFINITY);
         }
-        // Fill each cell from its start (start[c] is advanced, then restored).
-        for (&(q, original), &bin) in kept.iter().zip(&bins) {
+        // Fill each cell from its start (start[c] is advanced, then restored);
+        // the hand coordinates are computed again rather than kept.
+        for &(original, bin) in &kept[..n] {
+            let q = hand(original as usize);
             let c = bin as usize;
             let slot = start[c] as usize;
             start[c] += 1;
@@ -187,7 +196,6 @@ impl HandFrameGrid {
         self.min_z = min_z;
         self.max_z = max_z;
         self.scratch_kept = kept;
-        self.scratch_bins = bins;
     }
 
     /// Whether the queries are asked in the hand frame turned by pi about the

@@ -9,12 +9,13 @@ use crate::grasp::vec3::Vec3;
 impl Context<'_> {
     /// The grasps of the approach `direct` and of `turned` (None: no contact
     /// pair), `hand(i)` the hand coordinates of scene point `i` in `direct`'s
-    /// frame; `witness` as in [`Context::palm_stops_every_seed`].
+    /// frame, all within `across` in hand `x` and `y` (lower and upper
+    /// corners); `witness` as in [`Context::palm_stops_every_seed`].
     pub(super) fn grasps_of_pair(
         &self,
         grid: &mut HandFrameGrid,
         witness: &mut usize,
-        hand: impl Fn(usize) -> Vec3,
+        (hand, across): (impl Fn(usize) -> Vec3, ([f64; 2], [f64; 2])),
         direct: Option<Approach>,
         turned: Option<Approach>,
     ) -> [OrientationGrasps; 2] {
@@ -51,6 +52,19 @@ impl Context<'_> {
             )
         })
         .expect("an approach with contact pairs");
+        // No point lies outside `across`: the grid need not span more.
+        let window = (
+            [
+                window.0[0].max(across.0[0]),
+                window.0[1].max(across.0[1]),
+                window.0[2],
+            ],
+            [
+                window.1[0].min(across.1[0]),
+                window.1[1].min(across.1[1]),
+                window.1[2],
+            ],
+        );
         grid.rebuild_from(self.scene.len(), self.kinds, window, &hand);
         if let Some(d) = &direct {
             out[0] = self.grasps_of(grid, d);

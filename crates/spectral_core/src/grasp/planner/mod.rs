@@ -324,6 +324,7 @@ pub fn plan_grasps_among(
                     first,
                     second,
                     values: projected,
+                    across: ([0.0; 2], [0.0; 2]),
                     ready: false,
                 };
                 let (finger0, finger1) = seeds::a_width_apart(
@@ -363,7 +364,13 @@ pub fn plan_grasps_among(
                     projection.fill(context.scene);
                     let values = &projection.values;
                     let hand = |i: usize| axis_to_hand((c, s), values[i]);
-                    let [d, t] = context.grasps_of_pair(grid, witness, hand, direct, turned);
+                    let [d, t] = context.grasps_of_pair(
+                        grid,
+                        witness,
+                        (hand, projection.across),
+                        direct,
+                        turned,
+                    );
                     out[k] = d;
                     if half > 0 {
                         out[k + half] = t;
@@ -445,6 +452,9 @@ struct Projection<'a> {
     first: Vec3,
     second: Vec3,
     values: &'a mut Vec<Vec3>,
+    /// Bounds of hand `x` and `y` of every point in any approach about the
+    /// axis (lower and upper corners).
+    across: ([f64; 2], [f64; 2]),
     ready: bool,
 }
 
@@ -462,6 +472,15 @@ impl Projection<'_> {
                 super::vec3::dot(p, d),
             ]
         }));
+        let (mut radius2, mut lo, mut hi) = (0.0f64, f64::INFINITY, f64::NEG_INFINITY);
+        for &[u, v, y] in self.values.iter() {
+            radius2 = radius2.max(u * u + v * v);
+            lo = lo.min(y);
+            hi = hi.max(y);
+        }
+        // Rounding may put a turned point a little past the radius.
+        let r = radius2.sqrt() * (1.0 + 1e-9) + 1e-12;
+        self.across = ([-r, lo], [r, hi]);
         self.ready = true;
     }
 }
