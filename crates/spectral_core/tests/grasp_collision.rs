@@ -137,17 +137,15 @@ fn mirrored_grid_answers_for_the_turned_hand() {
                 };
                 for largest in [false, true] {
                     let (m, d) = (
-                        mirrored.extreme_y(&column, largest),
-                        direct.extreme_y(&column, largest),
+                        mirrored.pad_contact(&column, largest, 0.002, &mut patch_a),
+                        direct.pad_contact(&column, largest, 0.002, &mut patch_b),
                     );
                     assert_eq!(m.map(|(q, _)| q[1]), d.map(|(q, _)| q[1]));
                     found += m.is_some() as usize;
+                    patch_a.sort_by_key(|&(_, i)| i);
+                    patch_b.sort_by_key(|&(_, i)| i);
+                    assert_eq!(patch_a, patch_b);
                 }
-                mirrored.points_in_box(&column, &mut patch_a);
-                direct.points_in_box(&column, &mut patch_b);
-                patch_a.sort_by_key(|&(_, i)| i);
-                patch_b.sort_by_key(|&(_, i)| i);
-                assert_eq!(patch_a, patch_b);
             }
         }
     }
@@ -216,19 +214,17 @@ fn a_grid_binned_within_a_window_answers_as_the_whole_grid_inside_it() {
             let b: [f64; 3] = [0, 1, 2].map(|k| rng.gen_range(a[k]..=hi[k]));
             let query = HandBox { lo: a, hi: b };
             let (mut w, mut p) = (Vec::new(), Vec::new());
-            whole.points_in_box(&query, &mut w);
-            part.points_in_box(&query, &mut p);
-            w.sort_by_key(|e| e.1);
-            p.sort_by_key(|e| e.1);
-            assert_eq!(w, p);
-            found += !w.is_empty() as usize;
-            total += 1;
             for largest in [true, false] {
-                let (e_w, e_p) = (
-                    whole.extreme_y(&query, largest),
-                    part.extreme_y(&query, largest),
-                );
+                // A patch that stays in the window.
+                let depth = if largest { a[1] - lo[1] } else { hi[1] - b[1] }.min(0.004);
+                let e_w = whole.pad_contact(&query, largest, depth, &mut w);
+                let e_p = part.pad_contact(&query, largest, depth, &mut p);
                 assert_eq!(e_w.map(|e| e.0[1]), e_p.map(|e| e.0[1]));
+                w.sort_by_key(|e| e.1);
+                p.sort_by_key(|e| e.1);
+                assert_eq!(w, p);
+                found += e_w.is_some() as usize;
+                total += 1;
             }
             // The nearest point above a floor, where it lies in the window.
             let near_w = whole.nearest_z([a[0], a[1]], [b[0], b[1]], a[2]);
@@ -241,4 +237,65 @@ fn a_grid_binned_within_a_window_answers_as_the_whole_grid_inside_it() {
         }
     }
     assert!(found > total / 4 && found < total, "{found} of {total}");
+}
+
+#[test]
+fn pad_contact_is_the_extreme_point_and_the_points_within_the_depth_of_it() {
+    use spectral_core::grasp::gripper::HandBox;
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut grid = HandFrameGrid::new(0.004);
+    let (mut found, mut patches) = (0, 0);
+    for _ in 0..10 {
+        let scene: Vec<[f64; 3]> = (0..3000)
+            .map(|_| [0, 1, 2].map(|_| rng.gen_range(-0.06..0.06)))
+            .collect();
+        let axes = orientations_about(normalize([-0.2, 0.7, 0.4]), 7)[rng.gen_range(0..7)];
+        grid.rebuild(&scene, &[], &axes, HandFrameGrid::everything());
+        let hand: Vec<[f64; 3]> = scene.iter().map(|&p| to_frame(&axes, p)).collect();
+        let mut patch = Vec::new();
+        for _ in 0..100 {
+            let c: [f64; 3] = [0, 1, 2].map(|_| rng.gen_range(-0.06..0.06));
+            let query = HandBox {
+                lo: [c[0] - 0.01, c[1] - 0.03, c[2] - 0.03],
+                hi: [c[0] + 0.01, c[1] + 0.03, c[2] + 0.03],
+            };
+            let depth = rng.gen_range(0.0005..0.006);
+            for largest in [true, false] {
+                let sign = if largest { 1.0 } else { -1.0 };
+                let extreme = (0..hand.len())
+                    .filter(|&i| query.contains(hand[i]))
+                    .max_by(|&i, &j| (sign * hand[i][1]).total_cmp(&(sign * hand[j][1])));
+                let got = grid.pad_contact(&query, largest, depth, &mut patch);
+                assert_eq!(got.map(|g| g.1), extreme);
+                let Some(e) = extreme else {
+                    assert!(patch.is_empty());
+                    continue;
+                };
+                found += 1;
+                // The points over the footprint within the depth behind the contact.
+                let y = hand[e][1];
+                let (lo, hi) = if largest {
+                    (y - depth, y)
+                } else {
+                    (y, y + depth)
+                };
+                let slab = HandBox {
+                    lo: [query.lo[0], lo, query.lo[2]],
+                    hi: [query.hi[0], hi, query.hi[2]],
+                };
+                let expected: Vec<usize> = (0..hand.len())
+                    .filter(|&i| slab.contains(hand[i]))
+                    .collect();
+                let mut indices: Vec<usize> = patch.iter().map(|p| p.1).collect();
+                indices.sort_unstable();
+                assert_eq!(indices, expected);
+                patches += (expected.len() > 1) as usize;
+            }
+        }
+    }
+    // Contacts are found and patches of several points occur often.
+    assert!(
+        found > 500 && patches > 100,
+        "{found} contacts, {patches} patches"
+    );
 }

@@ -277,12 +277,18 @@ impl HandFrameGrid {
                 if nearest[c] > b.hi[2] || self.max_z[c] < b.lo[2] {
                     continue;
                 }
-                let (s, e) = (self.start[c] as usize, self.start[c + 1] as usize);
-                for k in s..e {
-                    let of_kind = kind == PointKind::Object || self.kinds[k] >= kind;
-                    if of_kind && b.contains(self.points[k]) {
-                        return true;
-                    }
+                let cell = self.start[c] as usize..self.start[c + 1] as usize;
+                let points = &self.points[cell.clone()];
+                let hit = if kind == PointKind::Object {
+                    points.iter().any(|&q| b.contains(q))
+                } else {
+                    points
+                        .iter()
+                        .zip(&self.kinds[cell])
+                        .any(|(&q, &k)| k >= kind && b.contains(q))
+                };
+                if hit {
+                    return true;
                 }
             }
         }
@@ -351,64 +357,99 @@ impl HandFrameGrid {
         best
     }
 
-    /// The binned point in box `b` with the largest hand `y` (`largest`) or the
-    /// smallest: `(hand-frame point, scene index)`.
-    pub fn extreme_y(&self, b: &HandBox, largest: bool) -> Option<(Vec3, usize)> {
+    /// Where a pad closing along hand `y` through box `b` first meets the
+    /// scene, and its contact patch. The contact is the binned point in `b`
+    /// with the largest hand `y` (`largest`: the pad moves towards `-y`) or
+    /// the smallest, `(hand-frame point, scene index)`; the patch, into
+    /// `patch` (cleared first), every binned point over `b`'s footprint (hand
+    /// `x`, `z`) whose `y` lies within `depth` of the contact's behind it
+    /// (boundaries included). Rows of the grid are bands of `y`: the contact's
+    /// row is scanned once for both, and the patch reaches into the next rows
+    /// only as far as `depth` does.
+    pub fn pad_contact(
+        &self,
+        b: &HandBox,
+        largest: bool,
+        depth: f64,
+        patch: &mut Vec<(Vec3, usize)>,
+    ) -> Option<(Vec3, usize)> {
+        patch.clear();
         let b = &self.binned_box(b);
         let (ix0, ix1) = self.range(0, b.lo[0], b.hi[0])?;
         let (iy0, iy1) = self.range(1, b.lo[1], b.hi[1])?;
-        let mut best: Option<(Vec3, usize)> = None;
-        let rows: Box<dyn Iterator<Item = usize>> = if largest {
-            Box::new((iy0..=iy1).rev())
+        let over =
+            |q: &Vec3| q[2] >= b.lo[2] && q[2] <= b.hi[2] && q[0] >= b.lo[0] && q[0] <= b.hi[0];
+        // Along the pad's motion, w = sign * y: the contact has the largest w
+        // in [near, far], the points of w up to far are patch candidates.
+        let sign = if largest { 1.0 } else { -1.0 };
+        let (near, far) = if largest {
+            (b.lo[1], b.hi[1])
         } else {
-            Box::new(iy0..=iy1)
+            (-b.hi[1], -b.lo[1])
         };
-        for iy in rows {
-            let row = iy * self.nx;
-            for c in row + ix0..=row + ix1 {
+        let (mut best_w, mut best_k) = (f64::NEG_INFINITY, usize::MAX);
+        let mut contact_row = 0;
+        for step in 0..=iy1 - iy0 {
+            let iy = if largest { iy1 - step } else { iy0 + step };
+            // The row's points over the footprint short of the box's far end,
+            // kept as patch candidates while the contact is looked for.
+            patch.clear();
+            for c in iy * self.nx + ix0..=iy * self.nx + ix1 {
                 if self.min_z[c] > b.hi[2] || self.max_z[c] < b.lo[2] {
                     continue;
                 }
-                for k in self.start[c] as usize..self.start[c + 1] as usize {
-                    let q = self.points[k];
-                    if b.contains(q)
-                        && best.is_none_or(|(p, _)| if largest { q[1] > p[1] } else { q[1] < p[1] })
-                    {
-                        best = Some((q, self.index[k] as usize));
+                let cell = self.start[c] as usize..self.start[c + 1] as usize;
+                for (k, (q, &i)) in cell
+                    .clone()
+                    .zip(self.points[cell.clone()].iter().zip(&self.index[cell]))
+                {
+                    let w = sign * q[1];
+                    if w > far || !over(q) {
+                        continue;
+                    }
+                    patch.push((*q, i as usize));
+                    if w >= near && w > best_w {
+                        (best_w, best_k) = (w, k);
                     }
                 }
             }
-            // Rows are bands of y: nothing in a later row beats a point of this one.
-            if best.is_some() {
+            if best_k != usize::MAX {
+                contact_row = iy;
                 break;
             }
         }
-        best.map(|(q, i)| (self.asked_point(q), i))
-    }
-
-    /// Every binned point in box `b` (with its scene index) into `out` (cleared first).
-    pub fn points_in_box(&self, b: &HandBox, out: &mut Vec<(Vec3, usize)>) {
-        out.clear();
-        let b = &self.binned_box(b);
-        let (Some((ix0, ix1)), Some((iy0, iy1))) = (
-            self.range(0, b.lo[0], b.hi[0]),
-            self.range(1, b.lo[1], b.hi[1]),
-        ) else {
-            return;
+        if best_k == usize::MAX {
+            patch.clear();
+            return None;
+        }
+        let (e, index) = (self.points[best_k], self.index[best_k] as usize);
+        // No kept point of the contact's row lies beyond the contact, so the
+        // patch there is those within the depth of it.
+        let (y_lo, y_hi) = if largest {
+            (e[1] - depth, e[1])
+        } else {
+            (e[1], e[1] + depth)
         };
-        for iy in iy0..=iy1 {
-            let row = iy * self.nx;
-            for c in row + ix0..=row + ix1 {
-                if self.min_z[c] > b.hi[2] || self.max_z[c] < b.lo[2] {
-                    continue;
-                }
-                for k in self.start[c] as usize..self.start[c + 1] as usize {
-                    if b.contains(self.points[k]) {
-                        out.push((self.asked_point(self.points[k]), self.index[k] as usize));
+        patch.retain(|(q, _)| q[1] >= y_lo && q[1] <= y_hi);
+        if let Some((r0, r1)) = self.range(1, y_lo, y_hi) {
+            for iy in (r0..=r1).filter(|&iy| iy != contact_row) {
+                for c in iy * self.nx + ix0..=iy * self.nx + ix1 {
+                    if self.min_z[c] > b.hi[2] || self.max_z[c] < b.lo[2] {
+                        continue;
+                    }
+                    let cell = self.start[c] as usize..self.start[c + 1] as usize;
+                    for (q, &i) in self.points[cell.clone()].iter().zip(&self.index[cell]) {
+                        if q[1] >= y_lo && q[1] <= y_hi && over(q) {
+                            patch.push((*q, i as usize));
+                        }
                     }
                 }
             }
         }
+        for p in patch.iter_mut() {
+            p.0 = self.asked_point(p.0);
+        }
+        Some((self.asked_point(e), index))
     }
 
     /// The first part of a grasp at hand-frame TCP `tcp_hand` that collides

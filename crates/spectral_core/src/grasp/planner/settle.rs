@@ -50,9 +50,8 @@ impl Context<'_> {
         let depth = self.options.contact_tolerance;
         let [patch0, patch1] = patches;
         let (e0, _) = grid
-            .extreme_y(&column(sb.p[1], y + reach), true)
+            .pad_contact(&column(sb.p[1], y + reach), true, depth, patch0)
             .ok_or(Settle::NoContact)?;
-        grid.points_in_box(&column(e0[1] - depth, e0[1]), patch0);
         let n0 = self.patch_normal(patch0, axes).ok_or(Settle::Patch)?;
         // The closing axis must lie in each patch's friction cone (a part of
         // the force-closure test below). Most seeds fail here, so the test
@@ -63,14 +62,13 @@ impl Context<'_> {
             return Err(Settle::ForceClosure);
         }
         let (e1, _) = grid
-            .extreme_y(&column(y - reach, sa.p[1]), false)
+            .pad_contact(&column(y - reach, sa.p[1]), false, depth, patch1)
             .ok_or(Settle::NoContact)?;
         let width = e0[1] - e1[1];
         let (w_lo, w_hi) = self.width_range;
         if width < w_lo || width > w_hi {
             return Err(Settle::Width);
         }
-        grid.points_in_box(&column(e1[1], e1[1] + depth), patch1);
         let n1 = self.patch_normal(patch1, axes).ok_or(Settle::Patch)?;
         if !self.cone.contains(scale(n1, -1.0), closing) {
             return Err(Settle::ForceClosure);
