@@ -119,23 +119,21 @@ impl HandFrameGrid {
         let mut start = std::mem::take(&mut self.start);
         start.clear();
         start.resize(cells + 1, 0);
-        // Each kept point's scene index and cell, written for every point and
-        // advanced past only for the kept ones (no branch to mispredict).
+        // Each kept point's scene index and cell.
         let mut kept = std::mem::take(&mut self.scratch_kept);
-        if kept.len() < count {
-            kept.resize(count, (0, 0));
-        }
-        let mut n = 0;
+        kept.clear();
         for i in 0..count {
             let q = hand(i);
+            if !inside(q) {
+                continue;
+            }
             let ix = self.cell_along(q[0] - lo[0]).min(nx - 1);
             let iy = self.cell_along(q[1] - lo[1]).min(ny - 1);
-            let c = (iy * nx + ix) as u32;
-            kept[n] = (i as u32, c);
-            let keep = inside(q);
-            start[c as usize + 1] += keep as u32;
-            n += keep as usize;
+            let c = iy * nx + ix;
+            kept.push((i as u32, c as u32));
+            start[c + 1] += 1;
         }
+        let n = kept.len();
         for c in 0..cells {
             start[c + 1] += start[c];
         }
@@ -166,7 +164,7 @@ impl HandFrameGrid {
         }
         // Fill each cell from its start (start[c] is advanced, then restored);
         // the hand coordinates are computed again rather than kept.
-        for &(original, bin) in &kept[..n] {
+        for &(original, bin) in &kept {
             let q = hand(original as usize);
             let c = bin as usize;
             let slot = start[c] as usize;
