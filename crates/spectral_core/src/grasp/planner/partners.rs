@@ -103,6 +103,7 @@ impl Partners {
             lists.start.push(0);
             let across: Vec<Vec3> = to.iter().map(|q| [q.p[0], q.p[1], 0.0]).collect();
             let tree = KdTree::build(&across).ok();
+            let mut near = Vec::new();
             // Finger 1's normals face against the closing axis.
             let sign = if from_is_a { 1.0 } else { -1.0 };
             for pf in from {
@@ -128,10 +129,14 @@ impl Partners {
                     if let Some(nb) = tree.first_within_where(query, sure, pairs) {
                         push(nb.index);
                     } else if reach > sure {
-                        for nb in tree.within_radius(query, reach) {
-                            if nb.dist_sq > sure * sure && pairs(nb.index) {
-                                push(nb.index);
-                            }
+                        // Those that pair, nearest first (ties: the smaller index).
+                        tree.within_radius_unordered(query, reach, &mut near);
+                        near.retain(|nb| nb.dist_sq > sure * sure && pairs(nb.index));
+                        near.sort_unstable_by(|a, b| {
+                            a.dist_sq.total_cmp(&b.dist_sq).then(a.index.cmp(&b.index))
+                        });
+                        for nb in &near {
+                            push(nb.index);
                         }
                     }
                 }
