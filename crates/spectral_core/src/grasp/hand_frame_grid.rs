@@ -269,9 +269,9 @@ impl HandFrameGrid {
         let Some((iy0, iy1)) = self.range(1, b.lo[1], b.hi[1]) else {
             return false;
         };
-        for iy in iy0..=iy1 {
+        for iy in iy0..iy1 + 1 {
             let row = iy * self.nx;
-            for c in row + ix0..=row + ix1 {
+            for c in row + ix0..row + ix1 + 1 {
                 if nearest[c] > b.hi[2] || self.max_z[c] < b.lo[2] {
                     continue;
                 }
@@ -325,20 +325,20 @@ impl HandFrameGrid {
             let a = self.origin[axis] + i as f64 * h;
             a >= lo[axis] && a + h <= hi[axis]
         };
-        for iy in iy0..=iy1 {
+        for iy in iy0..iy1 + 1 {
             let row = iy * self.nx;
             let row_inside = inside(iy, 1);
-            for (ix, c) in (ix0..=ix1).zip(row + ix0..=row + ix1) {
+            for c in row + ix0..row + ix1 + 1 {
                 let (w_near, w_far) = (sign * near[c], sign * far[c]);
                 if w_far < floor || w_near >= best {
                     continue;
                 }
-                if row_inside && w_near >= floor && inside(ix, 0) {
+                if row_inside && w_near >= floor && inside(c - row, 0) {
                     best = w_near;
                     continue;
                 }
-                for k in self.start[c] as usize..self.start[c + 1] as usize {
-                    let q = self.points[k];
+                let cell = self.start[c] as usize..self.start[c + 1] as usize;
+                for q in &self.points[cell] {
                     let w = sign * q[2];
                     if w >= floor
                         && w < best
@@ -387,12 +387,12 @@ impl HandFrameGrid {
         };
         let (mut best_w, mut best_k) = (f64::NEG_INFINITY, usize::MAX);
         let mut contact_row = 0;
-        for step in 0..=iy1 - iy0 {
+        for step in 0..iy1 - iy0 + 1 {
             let iy = if largest { iy1 - step } else { iy0 + step };
             // The row's points over the footprint short of the box's far end,
             // kept as patch candidates while the contact is looked for.
             patch.clear();
-            for c in iy * self.nx + ix0..=iy * self.nx + ix1 {
+            for c in iy * self.nx + ix0..iy * self.nx + ix1 + 1 {
                 if self.min_z[c] > b.hi[2] || self.max_z[c] < b.lo[2] {
                     continue;
                 }
@@ -430,8 +430,8 @@ impl HandFrameGrid {
         };
         patch.retain(|(q, _)| q[1] >= y_lo && q[1] <= y_hi);
         if let Some((r0, r1)) = self.range(1, y_lo, y_hi) {
-            for iy in (r0..=r1).filter(|&iy| iy != contact_row) {
-                for c in iy * self.nx + ix0..=iy * self.nx + ix1 {
+            for iy in (r0..r1 + 1).filter(|&iy| iy != contact_row) {
+                for c in iy * self.nx + ix0..iy * self.nx + ix1 + 1 {
                     if self.min_z[c] > b.hi[2] || self.max_z[c] < b.lo[2] {
                         continue;
                     }
