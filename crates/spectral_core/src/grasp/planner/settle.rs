@@ -129,9 +129,13 @@ impl Context<'_> {
 /// The point of `patch` nearest to `target` across the closing axis (in hand
 /// `x`, `z`), with its scene index.
 fn nearest_across(patch: &[(Vec3, usize)], target: Vec3) -> Option<(Vec3, usize)> {
-    let d = |r: &Vec3| (r[0] - target[0]).powi(2) + (r[2] - target[2]).powi(2);
-    patch
-        .iter()
-        .min_by(|p, q| d(&p.0).total_cmp(&d(&q.0)).then(p.1.cmp(&q.1)))
-        .copied()
+    // Ties go to the smaller index (distances are sums of squares: no NaN, no -0).
+    let mut best: Option<(f64, Vec3, usize)> = None;
+    for &(q, i) in patch {
+        let d = (q[0] - target[0]).powi(2) + (q[2] - target[2]).powi(2);
+        if best.is_none_or(|(bd, _, bi)| d < bd || (d == bd && i < bi)) {
+            best = Some((d, q, i));
+        }
+    }
+    best.map(|(_, q, i)| (q, i))
 }
