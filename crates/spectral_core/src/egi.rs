@@ -8,6 +8,7 @@
 
 use crate::error::{Result, SpectralError};
 use crate::s2_grid::{cell_area, validate_bandwidth};
+use rayon::prelude::*;
 
 /// Normals shorter than this cannot give a direction.
 const MIN_NORMAL_LENGTH: f64 = 1e-12;
@@ -24,27 +25,32 @@ pub fn normal_cells(normals: &[[f64; 3]], bandwidth: usize) -> Result<Vec<usize>
     let n = 2 * bandwidth;
     let rows_per_radian = n as f64 / std::f64::consts::PI;
     let columns_per_radian = bandwidth as f64 / std::f64::consts::PI;
-    normals
-        .iter()
-        .enumerate()
-        .map(|(index, v)| {
-            if !v.iter().all(|x| x.is_finite()) {
-                return Err(SpectralError::NonFinite {
-                    what: "normals",
-                    index,
-                });
-            }
-            let length = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-            if length < MIN_NORMAL_LENGTH {
-                return Err(SpectralError::ZeroNormal { index, length });
-            }
-            let theta = v[0].hypot(v[1]).atan2(v[2]);
-            let phi = v[1].atan2(v[0]);
-            let j = ((theta * rows_per_radian) as usize).min(n - 1);
-            let k = ((phi * columns_per_radian).round() as i64).rem_euclid(n as i64) as usize;
-            Ok(j * n + k)
-        })
-        .collect()
+    // Checked in order first, so that the first bad normal is the one named.
+    for (index, v) in normals.iter().enumerate() {
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(SpectralError::NonFinite {
+                what: "normals",
+                index,
+            });
+        }
+        let length = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if length < MIN_NORMAL_LENGTH {
+            return Err(SpectralError::ZeroNormal { index, length });
+        }
+    }
+    let cell = |v: &[f64; 3]| {
+        let theta = v[0].hypot(v[1]).atan2(v[2]);
+        let phi = v[1].atan2(v[0]);
+        let j = ((theta * rows_per_radian) as usize).min(n - 1);
+        let k = ((phi * columns_per_radian).round() as i64).rem_euclid(n as i64) as usize;
+        j * n + k
+    };
+    // Two arc tangents per normal: large sets are split over the threads.
+    Ok(if normals.len() >= 4096 {
+        normals.par_iter().map(cell).collect()
+    } else {
+        normals.iter().map(cell).collect()
+    })
 }
 
 /// The EGI of `normals` as a density on the sphere: the count of each cell

@@ -21,6 +21,7 @@ use crate::s2_grid::{phi, theta};
 use crate::sht::forward;
 use crate::so3_correlation::so3_correlation;
 use num_complex::Complex64;
+use rayon::prelude::*;
 
 /// A BEGI cell that the fingers of a rotated hand fall in: finger 0's
 /// candidates are the object points whose normal lies in the cell, finger
@@ -77,30 +78,44 @@ pub fn closing_cell_pairs(
     // (a curved wall) that crosses a pole fills little area there and its
     // axes fall under the threshold: no closing axis near the vertical was
     // ever named. Correlating once more with the pole turned level covers them.
-    for turn in [IDENTITY, POLE_LEVEL] {
-        let turned: Vec<Vec3> = object_normals.iter().map(|v| apply(&turn, *v)).collect();
-        let cells = normal_cells(&turned, bandwidth)?;
-        let mut occupancy = vec![0.0; n * n];
-        for &c in &cells {
-            occupancy[c] = 1.0;
-        }
-        let density = egi_of_cells(cells, bandwidth);
-        for grid in [occupancy, density] {
+    // The four correlations (two turns, two grids each) are independent:
+    // they run side by side, and their axes are taken in a fixed order.
+    let grids = [IDENTITY, POLE_LEVEL]
+        .into_par_iter()
+        .map(|turn| {
+            let turned: Vec<Vec3> = object_normals.iter().map(|v| apply(&turn, *v)).collect();
+            let cells = normal_cells(&turned, bandwidth)?;
+            let mut occupancy = vec![0.0; n * n];
+            for &c in &cells {
+                occupancy[c] = 1.0;
+            }
+            Ok([(turn, occupancy), (turn, egi_of_cells(cells, bandwidth))])
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let named = grids
+        .into_par_iter()
+        .flatten()
+        .map(|(turn, grid)| {
             let (axes, values) = named_axes(&grid, &hand, bandwidth, threshold)?;
-            if axes.is_empty() {
-                continue;
-            }
             let back: Vec<Vec3> = axes.iter().map(|a| apply_transposed(&turn, *a)).collect();
-            for (cell, value) in normal_cells(&back, bandwidth)?.into_iter().zip(values) {
-                // A polar row is one pair, named by its first cell: see finger_candidates.
-                let row = cell / n;
-                let named = if row == 0 || row == n - 1 {
-                    row * n
-                } else {
-                    cell
-                };
-                best[named] = best[named].max(value);
-            }
+            let cells = if back.is_empty() {
+                Vec::new()
+            } else {
+                normal_cells(&back, bandwidth)?
+            };
+            Ok((cells, values))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    for (cells, values) in named {
+        for (cell, value) in cells.into_iter().zip(values) {
+            // A polar row is one pair, named by its first cell: see finger_candidates.
+            let row = cell / n;
+            let named = if row == 0 || row == n - 1 {
+                row * n
+            } else {
+                cell
+            };
+            best[named] = best[named].max(value);
         }
     }
     let n_cells = n * n;
