@@ -65,9 +65,8 @@ pub fn merge_and_sort(grasps: Vec<Grasp>, distance: f64, angle: f64) -> Vec<Gras
     }
     let closeness = Closeness::new(angle);
     let (frame_of, frames) = distinct_frames(&grasps);
-    let component = frame_components(&frames, angle, closeness);
+    let (component, count) = frame_components(&frames, angle, closeness);
     // Each component's grasps by rank (counting sort over the ranked order).
-    let count = component.iter().max().map_or(0, |&c| c as usize + 1);
     let mut start = vec![0u32; count + 1];
     for &i in &order {
         start[component[frame_of[i as usize] as usize] as usize + 1] += 1;
@@ -118,8 +117,9 @@ fn distinct_frames(grasps: &[Grasp]) -> (Vec<u32>, Vec<[Vec3; 3]>) {
     (frame_of, frames)
 }
 
-/// The connected set of each frame under [`Closeness`], as a dense index.
-fn frame_components(frames: &[[Vec3; 3]], angle: f64, closeness: Closeness) -> Vec<u32> {
+/// The connected set of each frame under [`Closeness`], as a dense index,
+/// and the number of sets.
+fn frame_components(frames: &[[Vec3; 3]], angle: f64, closeness: Closeness) -> (Vec<u32>, usize) {
     // Frames are bucketed by their approach axis in cells as large as the
     // chord of the angle: a close frame's axis lies at most one cell off
     // along each component.
@@ -150,13 +150,14 @@ fn frame_components(frames: &[[Vec3; 3]], angle: f64, closeness: Closeness) -> V
         }
     }
     let mut dense: CellMap<u32, u32> = CellMap::default();
-    (0..frames.len() as u32)
+    let ids = (0..frames.len() as u32)
         .map(|i| {
             let r = root(&mut parent, i);
             let n = dense.len() as u32;
             *dense.entry(r).or_insert(n)
         })
-        .collect()
+        .collect();
+    (ids, dense.len())
 }
 
 /// The greedy pass over one component's grasps, `ranks` (positions in
@@ -206,18 +207,7 @@ fn greedy(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn grasp(tcp: Vec3, turn: f64, score: f64) -> Grasp {
-        let (s, c) = turn.sin_cos();
-        Grasp {
-            axes: [[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]],
-            tcp,
-            width: 0.03,
-            score,
-            contacts: [[0.0; 3]; 2],
-            normals: [[0.0; 3]; 2],
-        }
-    }
+    use crate::grasp::grasp_set::test_grasp as grasp;
 
     #[test]
     fn merges_close_grasps_and_keeps_the_best() {
@@ -314,7 +304,7 @@ mod tests {
             frame(degrees(8.0)),
             frame(degrees(20.0)),
         ];
-        let c = frame_components(&frames, degrees(5.0), Closeness::new(degrees(5.0)));
+        let (c, _) = frame_components(&frames, degrees(5.0), Closeness::new(degrees(5.0)));
         assert_eq!(c[0], c[1]);
         assert_eq!(c[1], c[2]);
         assert_ne!(c[2], c[3]);

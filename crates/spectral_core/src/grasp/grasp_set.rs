@@ -77,25 +77,28 @@ impl Hasher for CellHasher {
 /// A map keyed by grid cells.
 pub type CellMap<K, V> = HashMap<K, V, BuildHasherDefault<CellHasher>>;
 
+/// A grasp for tests: at `tcp`, approaching along world `z`, turned by
+/// `turn` (rad) about it, with score `score`.
+#[cfg(test)]
+pub(crate) fn test_grasp(tcp: Vec3, turn: f64, score: f64) -> Grasp {
+    let (s, c) = turn.sin_cos();
+    Grasp {
+        axes: [[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]],
+        tcp,
+        width: 0.03,
+        score,
+        contacts: [[0.0; 3]; 2],
+        normals: [[0.0; 3]; 2],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn grasp(tcp: Vec3, turn: f64, score: f64) -> Grasp {
-        let (s, c) = turn.sin_cos();
-        Grasp {
-            axes: [[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]],
-            tcp,
-            width: 0.03,
-            score,
-            contacts: [[0.0; 3]; 2],
-            normals: [[0.0; 3]; 2],
-        }
-    }
-
     #[test]
     fn pose_holds_axes_as_columns() {
-        let g = grasp([0.1, 0.2, 0.3], 0.3, 1.0);
+        let g = test_grasp([0.1, 0.2, 0.3], 0.3, 1.0);
         let t = g.pose();
         assert_eq!(t[0][1], g.axes[1][0]);
         assert_eq!(t[2][3], 0.3);
