@@ -5,8 +5,10 @@ Single-object clouds of the YCB meshes (``../shared/data/ycb``) sampled at
 2 mm with normals (a dense area-uniform sample thinned on a 2 mm voxel grid),
 the object alone (no table), PG70 gripper, default planner settings. "Grasps"
 are the distinct collision-free grasps the planner returns (near-duplicates
-within 2 mm and 5 degrees merged). Target: 100 times faster than the paper
-with at least as many grasps, or 100 times the paper's grasps per second.
+within 2 mm and 5 degrees merged). Target, as the issue states it: where
+the planner makes at least as many grasps as the paper, 100 times faster
+than the paper's time; where it makes fewer, 100 times the paper's grasps
+per second. "By" says which of the two applies.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ def main() -> None:
     print(
         f"{'object':13s} {'points':>7s} {'grasps':>7s} {'paper':>7s} {'time s':>8s} "
         f"{'paper s':>8s} {'speed-up':>9s} {'grasps/s':>9s} {'paper/s':>8s} {'rate x':>7s}"
+        f" {'by':>5s}"
     )
     passed = True
     for folder, name, paper_grasps, paper_seconds in rows:
@@ -68,16 +71,20 @@ def main() -> None:
             best = min(best, time.perf_counter() - start)
         speedup = paper_seconds / best
         rate, paper_rate = len(grasps) / best, paper_grasps / paper_seconds
-        ok = (speedup >= 100 and len(grasps) >= paper_grasps) or rate >= 100 * paper_rate
+        # The rate stands in for the time only where the planner makes fewer
+        # grasps than the paper: with more, a higher rate comes from the count.
+        by_time = len(grasps) >= paper_grasps
+        ok = speedup >= 100 if by_time else rate >= 100 * paper_rate
         passed &= ok
         print(
             f"{name:13s} {len(cloud):7d} {len(grasps):7d} {paper_grasps:7d} {best:8.3f} "
             f"{paper_seconds:8.2f} {speedup:8.0f}x {rate:9.0f} {paper_rate:8.0f} "
-            f"{rate / paper_rate:6.1f}x {'ok' if ok else 'short'}"
+            f"{rate / paper_rate:6.1f}x {'time' if by_time else 'rate':>5s} "
+            f"{'ok' if ok else 'short'}"
         )
     verdict = "PASS" if passed else "MISS"
     print(
-        f"target: every object 100x faster with as many grasps, or 100x the paper's "
+        f"target: 100x faster where as many grasps as the paper, else 100x the paper's "
         f"grasps per second: {verdict}"
     )
 
