@@ -52,7 +52,8 @@ import spectele as st
 from spectele.acquisition import scan_heap
 from spectele.cell import Heap
 from spectele.cell.scene import Cell
-from spectele.grasp import check_grasp, unobserved_space
+from spectele.grasp import check_grasp
+from spectele.grasp.at_pose import POSED_OBJECT_TOLERANCE, posed_target
 from spectele.objects import ObjectSet, default_objects, reference_cloud
 from spectele.pose import PoseEstimator, viewpoints_of
 
@@ -386,19 +387,22 @@ def main() -> None:
             )
             # The scan sees each object from one side only, where no two surfaces
             # face each other: plan on the model surface at the estimated pose
-            # (above the table) and check collisions against the whole scan.
-            posed = reference_cloud(objects[name], 6000, seed=0).transformed(
-                found.best.T_scene_model
+            # (above the table) and check collisions against the whole scan
+            # and the space it did not see through.
+            target = posed_target(
+                scan.cloud,
+                reference_cloud(objects[name], 6000, seed=0),
+                found.best.T_scene_model,
+                viewpoints=views,
+                table_height=0.0,
             )
-            keep = posed.points[:, 2] > 0.003
-            obj = st.PointCloud(posed.points[keep], posed.normals[keep])
-            hidden = unobserved_space(scan.cloud, views, obj, table_height=0.0)
+            obj, hidden = target.surface, target.occluded
             grasps = st.plan_grasps(
                 obj,
                 scene=scan.cloud,
                 table_height=0.0,
                 max_grasps=1,
-                object_tolerance=0.006,
+                object_tolerance=POSED_OBJECT_TOLERANCE,
                 occluded=hidden,
             )
             outcome = top_grasp_trial(

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from . import errors, haptic, spectral
 from .errors import SpecteleError
-from .grasp import GraspSet, ParallelJawGripper, plan_grasps
+from .grasp import GraspSet, ParallelJawGripper, plan_grasps, plan_grasps_at_pose
 from .haptic import rerank
 from .point_cloud import PointCloud
 from .pose import PoseCandidate, PoseEstimator, PoseResult, segment_object
@@ -30,6 +30,7 @@ __all__ = [
     "errors",
     "haptic",
     "plan_grasps",
+    "plan_grasps_at_pose",
     "rerank",
     "segment_object",
     "spectral",

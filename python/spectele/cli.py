@@ -7,6 +7,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from . import demo
 from .errors import SpecteleError
@@ -53,27 +54,15 @@ def _demo(args: argparse.Namespace) -> int:
 def _pose(args: argparse.Namespace) -> int:
     import json
 
-    from .objects import default_objects, load_object_folder, reference_cloud
     from .pictures import save_pose_overlay
     from .point_cloud import PointCloud
     from .pose import PoseEstimator
 
     scene = PointCloud.read(args.scene)
-    if Path(args.model).exists():
-        model = PointCloud.from_mesh(args.model, n_points=20000, seed=0)
-        label = Path(args.model).name
-    else:
-        objects = (
-            load_object_folder(args.object_folder) if args.object_folder else default_objects()
-        )
-        model = reference_cloud(objects[args.model], 20000, seed=0)
-        label = args.model
-    viewpoints, crop_band = None, None
-    if args.truth:
-        truth = json.loads(Path(args.truth).read_text())
-        viewpoints, crop_band = truth["T_world_cameras"], truth.get("crop_band")
+    model, label = _model_cloud(args.model, args.object_folder, 20000)
+    truth = _truth(args.truth)
     result = PoseEstimator(model).estimate(
-        scene, top_k=5, viewpoints=viewpoints, crop_band=crop_band
+        scene, top_k=5, viewpoints=truth.get("viewpoints"), crop_band=truth.get("crop_band")
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -99,23 +88,107 @@ def _pose(args: argparse.Namespace) -> int:
     return 0
 
 
+def _model_cloud(model: str, object_folder: str | None, n_points: int) -> tuple[Any, str]:
+    """The model named on the command line (an object of the set, or a mesh
+    file) as a surface cloud of ``n_points``, with its label."""
+    from .objects import default_objects, load_object_folder, reference_cloud
+    from .point_cloud import PointCloud
+
+    if Path(model).exists():
+        return PointCloud.from_mesh(model, n_points=n_points, seed=0), Path(model).name
+    objects = load_object_folder(object_folder) if object_folder else default_objects()
+    return reference_cloud(objects[model], n_points, seed=0), model
+
+
+def _json_file(path: str, what: str, keys: Sequence[str]) -> dict[str, Any]:
+    """A JSON file written by spectele, with the ``keys`` it must hold."""
+    import json
+
+    from .errors import FileFormatError, MissingFileError
+
+    if not Path(path).is_file():
+        raise MissingFileError(f"no {what} at {path}")
+    try:
+        record = json.loads(Path(path).read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise FileFormatError(f"{path} is not a {what} (JSON): {error}") from None
+    missing = [k for k in keys if not isinstance(record, dict) or k not in record]
+    if missing:
+        raise FileFormatError(f"{path} is not a {what}: it has no {', '.join(missing)}")
+    return dict(record)
+
+
+def _truth(path: str | None) -> dict[str, Any]:
+    """The camera poses and crop band of a scene's ground_truth.json (empty without)."""
+    if path is None:
+        return {}
+    truth = _json_file(path, "scene's ground_truth.json", ["T_world_cameras"])
+    return {"viewpoints": truth["T_world_cameras"], "crop_band": truth.get("crop_band")}
+
+
 def _grasps(args: argparse.Namespace) -> int:
-    from .grasp import ParallelJawGripper, plan_grasps
+    import numpy as np
+
+    from .errors import FileFormatError, OutOfRangeError
+    from .grasp import ParallelJawGripper, plan_grasps, posed_target
+    from .grasp.at_pose import POSED_OBJECT_TOLERANCE
     from .grasp.picture import save_grasp_picture
     from .point_cloud import PointCloud
 
-    obj = PointCloud.read(args.cloud)
+    if (args.cloud is None) == (args.pose is None):
+        raise OutOfRangeError(
+            "give the object either as --cloud (its region cloud) or as --pose "
+            "(a pose.json of `spectele pose`, with --model and --scene)"
+        )
     scene = PointCloud.read(args.scene) if args.scene else None
+    truth = _truth(args.truth)
+    table_height = args.table_height
+    if table_height is None and truth.get("crop_band"):
+        table_height = float(truth["crop_band"][0])
     gripper = ParallelJawGripper.pg70()
+    occluded = None
+    # Planner settings beyond the defaults: for a posed model, how far its
+    # own scan may lie from it.
+    options: dict[str, Any] = {}
+    if args.pose is not None:
+        if args.model is None or scene is None:
+            raise OutOfRangeError("--pose needs --model (the object posed) and --scene")
+        pose = _json_file(args.pose, "pose.json of `spectele pose`", ["candidates"])
+        if not pose["candidates"]:
+            raise FileFormatError(f"{args.pose} holds no pose candidate")
+        if not pose.get("found", True):
+            print(
+                f"warning: the pose was reported not found ({pose.get('warning')}); "
+                "planning on it anyway"
+            )
+        model, label = _model_cloud(args.model, args.object_folder, 6000)
+        T = np.asarray(pose["candidates"][0]["T_scene_model"], dtype=np.float64)
+        start = time.perf_counter()
+        target = posed_target(
+            scene, model, T, viewpoints=truth.get("viewpoints"), table_height=table_height
+        )
+        obj, occluded = target.surface, target.occluded
+        if occluded is not None:
+            seconds = time.perf_counter() - start
+            print(f"unobserved space: {len(occluded)} samples in {seconds:.3f} s")
+        options["object_tolerance"] = POSED_OBJECT_TOLERANCE
+    else:
+        obj, label = PointCloud.read(args.cloud), Path(args.cloud).name
     start = time.perf_counter()
     grasps = plan_grasps(
-        obj, scene=scene, gripper=gripper, table_height=args.table_height, friction=args.friction
+        obj,
+        scene=scene,
+        gripper=gripper,
+        table_height=table_height,
+        friction=args.friction,
+        occluded=occluded,
+        **options,
     )
     seconds = time.perf_counter() - start
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     grasps.save(out / "grasps.npz")
-    save_grasp_picture(out / "grasps.png", obj, grasps, gripper, Path(args.cloud).name)
+    save_grasp_picture(out / "grasps.png", obj, grasps, gripper, label)
     print(f"{len(grasps)} grasps in {seconds:.3f} s")
     if not len(grasps):
         print(f"no grasp: {grasps.reason}")
@@ -172,10 +245,27 @@ def build_parser() -> argparse.ArgumentParser:
     po.set_defaults(handler=_pose)
 
     gr = commands.add_parser("grasps", help="plan ranked collision-free grasps on an object")
-    gr.add_argument("--cloud", required=True, help="object region cloud with normals (PLY/PCD)")
+    gr.add_argument("--cloud", default=None, help="object region cloud with normals (PLY/PCD)")
+    gr.add_argument(
+        "--pose",
+        default=None,
+        help="instead of --cloud: a pose.json of `spectele pose`; the grasps are planned "
+        "on the model's surface at that pose",
+    )
+    gr.add_argument("--model", default=None, help="with --pose: object name, or a mesh file")
+    gr.add_argument("--object-folder", default=None, help="object set folder (default: built-in)")
     gr.add_argument("--scene", default=None, help="whole scene cloud for collisions (PLY/PCD)")
     gr.add_argument(
-        "--table-height", type=float, default=None, help="table plane z (m); default: no table"
+        "--truth",
+        default=None,
+        help="ground_truth.json of the scene: its table height and, with --pose, its "
+        "camera poses (the hand keeps out of the space they did not see through)",
+    )
+    gr.add_argument(
+        "--table-height",
+        type=float,
+        default=None,
+        help="table plane z (m); default: from --truth, else no table",
     )
     gr.add_argument("--friction", type=float, default=0.5, help="friction coefficient (0.5)")
     gr.add_argument("--out", default="out/grasps", help="output folder (default out/grasps)")
