@@ -52,6 +52,7 @@ import spectele as st
 from spectele.acquisition import scan_heap
 from spectele.cell import Heap
 from spectele.cell.scene import Cell
+from spectele.cloud_ops import nearest_distances
 from spectele.grasp import check_grasp
 from spectele.grasp.at_pose import POSED_OBJECT_TOLERANCE, posed_target
 from spectele.objects import ObjectSet, default_objects, reference_cloud
@@ -292,6 +293,24 @@ def top_grasp_trial(
     return trial(model, ids, cell, name, grasps.poses[0], float(grasps.widths[0]))
 
 
+def pose_report(model: st.PointCloud, found: st.PoseResult, T_true: np.ndarray) -> str:
+    """The estimated pose against the truth, for the verbose trace: where a
+    grasp fails on a wrong pose, perception cost the trial. ADD-S (the mean
+    distance to the nearest true-posed model point) forgives a turn about a
+    symmetry axis, and a mug's turn about its own; the rotation error does not."""
+    T = found.best.T_scene_model
+    points = model.points[::10]
+    posed = points @ T[:3, :3].T + T[:3, 3]
+    true = points @ T_true[:3, :3].T + T_true[:3, 3]
+    add_s = float(nearest_distances(posed, true).mean())
+    cos = np.clip((np.trace(T[:3, :3].T @ T_true[:3, :3]) - 1) / 2, -1.0, 1.0)
+    state = "found" if found.found else "NOT FOUND"
+    return (
+        f"pose {state} (score {found.best.score:.3f}), ADD-S {1e3 * add_s:.1f} mm, "
+        f"rotation error {np.degrees(np.arccos(cos)):.1f} deg"
+    )
+
+
 def true_surfaces(
     objects: ObjectSet, heap: Heap, target: str
 ) -> tuple[st.PointCloud, st.PointCloud]:
@@ -385,6 +404,8 @@ def main() -> None:
             found = PoseEstimator(ref).estimate(
                 scan.cloud, top_k=3, viewpoints=views, crop_band=scan.crop_band
             )
+            if VERBOSE:
+                print(f"  heap {seed} target {name}, {pose_report(ref, found, heap.poses()[name])}")
             # The scan sees each object from one side only, where no two surfaces
             # face each other: plan on the model surface at the estimated pose
             # (above the table) and check collisions against the whole scan
