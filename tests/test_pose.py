@@ -199,6 +199,7 @@ def test_a_second_look_down_the_raw_ranking_finds_what_the_first_missed(  # type
 
     monkeypatch.setattr(estimator, "_rank_raw", worst_first)
     monkeypatch.setattr(st.pose.estimator, "QUICK_ONLY_REFINEMENTS", 0)
+    monkeypatch.setattr(st.pose.estimator, "UNPENALISED_REFINEMENTS", 0)
     result = estimator.estimate(scan.cloud, viewpoints=views, keep_raw=True)
     assert len(asked) == 2
     assert result.found
@@ -211,6 +212,34 @@ def test_a_second_look_down_the_raw_ranking_finds_what_the_first_missed(  # type
 
     asked.clear()
     monkeypatch.setattr(st.pose.estimator, "SECOND_LOOK", 0)
+    assert not estimator.estimate(scan.cloud, viewpoints=views).found
+
+
+def test_the_best_raw_poses_before_the_overhang_test_are_refined(  # type: ignore[no-untyped-def]
+    objects, heap_scan, monkeypatch
+) -> None:
+    # The overhang-penalised ranking is turned upside down and no second look
+    # or pose by fitness alone is allowed: only the best raw poses by their
+    # unpenalised value, refined as well, can find the object.
+    heap, scan = heap_scan
+    name = heap.names[0]
+    model = reference_cloud(objects[name], 20000, seed=0)
+    estimator = st.PoseEstimator(model)
+    views = viewpoints_of(scan.T_world_cameras)
+    true_ranking = estimator._rank_raw
+
+    def worst_first(index, T, unpenalised, needed):  # type: ignore[no-untyped-def]
+        return true_ranking(index, T, unpenalised, len(T))[::-1].copy()
+
+    monkeypatch.setattr(estimator, "_rank_raw", worst_first)
+    monkeypatch.setattr(st.pose.estimator, "QUICK_ONLY_REFINEMENTS", 0)
+    monkeypatch.setattr(st.pose.estimator, "SECOND_LOOK", 0)
+    result = estimator.estimate(scan.cloud, viewpoints=views)
+    assert result.found
+    assert add_s(model, result.best.T_scene_model, heap.poses()[name]) < 0.1 * diameter(
+        objects[name]
+    )
+    monkeypatch.setattr(st.pose.estimator, "UNPENALISED_REFINEMENTS", 0)
     assert not estimator.estimate(scan.cloud, viewpoints=views).found
 
 

@@ -116,6 +116,11 @@ RAW_RANKING_BATCH = 32
 ROD_VARIANT_BATCH = 4
 #: Of the candidates refined, this many are the best by quick fitness alone.
 QUICK_ONLY_REFINEMENTS = 2
+#: Refined as well: the best raw poses before the quick overhang test. On a
+#: heap of benches/pose_accuracy.py (YCB set, seed 16) the five best raw poses
+#: of a bowl three quarters seen were right, 12 mm off, and the overhang of
+#: its own rim past theirs ranked them 89th and below.
+UNPENALISED_REFINEMENTS = 2
 #: ICP iterations on every refined candidate (coarse model points), and on the
 #: FINE_REFINEMENTS best of them by a score LENIENT_FACTOR times as tolerant.
 #: With the default refinements that is all of them: the lenient score after
@@ -458,8 +463,9 @@ class PoseEstimator:
         quick = self._quick_score(coarse_index, quick_maps, placed)
         # The refined are the first of by_both, with the best by fitness alone
         # among them: at most `refine` of by_both are needed.
+        unpenalised = quick * quick * deltas
         by_both = self._rank_raw(
-            coarse_index, placed, quick * quick * deltas, len(placed) if keep_raw else self.refine
+            coarse_index, placed, unpenalised, len(placed) if keep_raw else self.refine
         )
         # The best few by fitness alone join in: delta_max favours clutter that
         # happens to correlate, fitness alone favours the object's own shape.
@@ -467,6 +473,12 @@ class PoseEstimator:
         keep = max(self.refine - QUICK_ONLY_REFINEMENTS, 1)
         order = list(dict.fromkeys([*by_both[:keep], *by_fitness, *by_both[keep:]]))
         order = order[: self.refine]
+        # And the best few before the overhang test: a right raw pose a search
+        # voxel or two off can overhang its own object, whose surface goes on
+        # past the model's misplaced edge (a bowl's rim).
+        by_unpenalised = np.argsort(-unpenalised, kind="stable")[:UNPENALISED_REFINEMENTS]
+        chosen = set(order)
+        order += [i for i in by_unpenalised if i not in chosen]
         raw = placed[order]
         if self._rod is not None:
             raw = self._rod_variants(coarse_index, quick_maps, raw)
@@ -481,7 +493,7 @@ class PoseEstimator:
                 (coarse_index, quick_maps),
                 (index, maps),
                 placed,
-                quick * quick * deltas,
+                unpenalised,
                 deltas,
                 order,
             )
