@@ -264,7 +264,9 @@ class PoseEstimator:
     ``region_rotations`` rotations from each scene region the size of the
     object (0 turns regions off; see ``spectral_core::pose_regions``); ``refine`` of the
     candidates are refined by ICP (default ``DEFAULT_REFINEMENTS``, or
-    ``ROD_LIKE_REFINEMENTS`` for rod-like models). ``field_of_view_deg`` (horizontal,
+    ``ROD_LIKE_REFINEMENTS`` for rod-like models), and the best
+    ``UNPENALISED_REFINEMENTS`` before the overhang test where they are not
+    among them. ``field_of_view_deg`` (horizontal,
     vertical) is that of the cameras whose poses :meth:`estimate` is given,
     ``stereo_baseline`` the distance (m) from each such camera to the second
     view of its stereo pair along its x axis (0: single-view cameras); both
