@@ -49,12 +49,12 @@ from typing import Any
 import mujoco
 import numpy as np
 import spectele as st
+from pose_accuracy import add_s, rotation_error_deg  # benches/ is on sys.path as a script
 from spectele.acquisition import scan_heap
 from spectele.cell import Heap
 from spectele.cell.scene import Cell
-from spectele.cloud_ops import nearest_distances
 from spectele.grasp import check_grasp
-from spectele.grasp.at_pose import POSED_OBJECT_TOLERANCE, posed_target
+from spectele.grasp.at_pose import posed_target
 from spectele.objects import ObjectSet, default_objects, reference_cloud
 from spectele.pose import PoseEstimator, viewpoints_of
 
@@ -295,19 +295,15 @@ def top_grasp_trial(
 
 def pose_report(model: st.PointCloud, found: st.PoseResult, T_true: np.ndarray) -> str:
     """The estimated pose against the truth, for the verbose trace: where a
-    grasp fails on a wrong pose, perception cost the trial. ADD-S (the mean
-    distance to the nearest true-posed model point) forgives a turn about a
-    symmetry axis, and a mug's turn about its own; the rotation error does not."""
+    grasp fails on a wrong pose, perception cost the trial. ADD-S forgives a
+    turn about a symmetry axis, and a mug's turn about its own; the rotation
+    error does not."""
     T = found.best.T_scene_model
-    points = model.points[::10]
-    posed = points @ T[:3, :3].T + T[:3, 3]
-    true = points @ T_true[:3, :3].T + T_true[:3, 3]
-    add_s = float(nearest_distances(posed, true).mean())
-    cos = np.clip((np.trace(T[:3, :3].T @ T_true[:3, :3]) - 1) / 2, -1.0, 1.0)
+    error = add_s(model.points[::10], T, T_true)
     state = "found" if found.found else "NOT FOUND"
     return (
-        f"pose {state} (score {found.best.score:.3f}), ADD-S {1e3 * add_s:.1f} mm, "
-        f"rotation error {np.degrees(np.arccos(cos)):.1f} deg"
+        f"pose {state} (score {found.best.score:.3f}), ADD-S {1e3 * error:.1f} mm, "
+        f"rotation error {rotation_error_deg(T, T_true):.1f} deg"
     )
 
 
@@ -418,14 +414,7 @@ def main() -> None:
                 table_height=0.0,
             )
             obj, hidden = target.surface, target.occluded
-            grasps = st.plan_grasps(
-                obj,
-                scene=scan.cloud,
-                table_height=0.0,
-                max_grasps=1,
-                object_tolerance=POSED_OBJECT_TOLERANCE,
-                occluded=hidden,
-            )
+            grasps = target.plan(scan.cloud, max_grasps=1)
             outcome = top_grasp_trial(
                 model, ids, heap.cell, name, grasps, f"heap {seed} target {name}"
             )

@@ -178,6 +178,24 @@ def test_pruned_raw_ranking_begins_as_the_full_one(objects, heap_scan) -> None: 
         np.testing.assert_array_equal(first[:needed], every[:needed])
 
 
+def turn_raw_ranking(
+    monkeypatch: pytest.MonkeyPatch, estimator: st.PoseEstimator, calls: int | None
+) -> list[int]:
+    """Hands the estimator its raw ranking upside down (fully ranked) in its
+    first ``calls`` calls (every call where None), the true ranking after;
+    returns the list that records each call's ``needed``."""
+    true_ranking = estimator._rank_raw
+    asked: list[int] = []
+
+    def turned(index, T, unpenalised, needed):  # type: ignore[no-untyped-def]
+        asked.append(needed)
+        ranking = true_ranking(index, T, unpenalised, len(T))
+        return ranking[::-1].copy() if calls is None or len(asked) <= calls else ranking
+
+    monkeypatch.setattr(estimator, "_rank_raw", turned)
+    return asked
+
+
 def test_a_second_look_down_the_raw_ranking_finds_what_the_first_missed(  # type: ignore[no-untyped-def]
     objects, heap_scan, monkeypatch
 ) -> None:
@@ -189,15 +207,7 @@ def test_a_second_look_down_the_raw_ranking_finds_what_the_first_missed(  # type
     model = reference_cloud(objects[name], 20000, seed=0)
     estimator = st.PoseEstimator(model)
     views = viewpoints_of(scan.T_world_cameras)
-    true_ranking = estimator._rank_raw
-    asked: list[int] = []
-
-    def worst_first(index, T, unpenalised, needed):  # type: ignore[no-untyped-def]
-        asked.append(needed)
-        ranking = true_ranking(index, T, unpenalised, len(T))
-        return ranking[::-1].copy() if len(asked) == 1 else ranking
-
-    monkeypatch.setattr(estimator, "_rank_raw", worst_first)
+    asked = turn_raw_ranking(monkeypatch, estimator, calls=1)
     monkeypatch.setattr(st.pose.estimator, "QUICK_ONLY_REFINEMENTS", 0)
     monkeypatch.setattr(st.pose.estimator, "UNPENALISED_REFINEMENTS", 0)
     result = estimator.estimate(scan.cloud, viewpoints=views, keep_raw=True)
@@ -226,12 +236,7 @@ def test_the_best_raw_poses_before_the_overhang_test_are_refined(  # type: ignor
     model = reference_cloud(objects[name], 20000, seed=0)
     estimator = st.PoseEstimator(model)
     views = viewpoints_of(scan.T_world_cameras)
-    true_ranking = estimator._rank_raw
-
-    def worst_first(index, T, unpenalised, needed):  # type: ignore[no-untyped-def]
-        return true_ranking(index, T, unpenalised, len(T))[::-1].copy()
-
-    monkeypatch.setattr(estimator, "_rank_raw", worst_first)
+    turn_raw_ranking(monkeypatch, estimator, calls=None)
     monkeypatch.setattr(st.pose.estimator, "QUICK_ONLY_REFINEMENTS", 0)
     monkeypatch.setattr(st.pose.estimator, "SECOND_LOOK", 0)
     result = estimator.estimate(scan.cloud, viewpoints=views)

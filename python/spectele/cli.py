@@ -131,7 +131,6 @@ def _grasps(args: argparse.Namespace) -> int:
 
     from .errors import FileFormatError, OutOfRangeError
     from .grasp import ParallelJawGripper, plan_grasps, posed_target
-    from .grasp.at_pose import POSED_OBJECT_TOLERANCE
     from .grasp.picture import save_grasp_picture
     from .point_cloud import PointCloud
 
@@ -146,10 +145,6 @@ def _grasps(args: argparse.Namespace) -> int:
     if table_height is None and truth.get("crop_band"):
         table_height = float(truth["crop_band"][0])
     gripper = ParallelJawGripper.pg70()
-    occluded = None
-    # Planner settings beyond the defaults: for a posed model, how far its
-    # own scan may lie from it.
-    options: dict[str, Any] = {}
     if args.pose is not None:
         if args.model is None or scene is None:
             raise OutOfRangeError("--pose needs --model (the object posed) and --scene")
@@ -167,23 +162,18 @@ def _grasps(args: argparse.Namespace) -> int:
         target = posed_target(
             scene, model, T, viewpoints=truth.get("viewpoints"), table_height=table_height
         )
-        obj, occluded = target.surface, target.occluded
-        if occluded is not None:
+        if target.occluded is not None:
             seconds = time.perf_counter() - start
-            print(f"unobserved space: {len(occluded)} samples in {seconds:.3f} s")
-        options["object_tolerance"] = POSED_OBJECT_TOLERANCE
+            print(f"unobserved space: {len(target.occluded)} samples in {seconds:.3f} s")
+        obj = target.surface
+        start = time.perf_counter()
+        grasps = target.plan(scene, gripper, friction=args.friction)
     else:
         obj, label = PointCloud.read(args.cloud), Path(args.cloud).name
-    start = time.perf_counter()
-    grasps = plan_grasps(
-        obj,
-        scene=scene,
-        gripper=gripper,
-        table_height=table_height,
-        friction=args.friction,
-        occluded=occluded,
-        **options,
-    )
+        start = time.perf_counter()
+        grasps = plan_grasps(
+            obj, scene=scene, gripper=gripper, table_height=table_height, friction=args.friction
+        )
     seconds = time.perf_counter() - start
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -41,6 +41,30 @@ class PosedTarget:
     occluded: FloatArray | None
     """Space around it that no camera saw through, (M, 3) world frame; None
     without viewpoints (only the scanned points are obstacles)."""
+    table_height: float | None
+    """The table plane it was cut at (None: no table)."""
+
+    def plan(
+        self,
+        scene: PointCloud,
+        gripper: ParallelJawGripper | None = None,
+        *,
+        object_tolerance: float = POSED_OBJECT_TOLERANCE,
+        **options: Any,
+    ) -> GraspSet:
+        """:func:`plan_grasps` on the surface, against the whole ``scene``,
+        the table and the unobserved space, with the scene points within
+        ``object_tolerance`` of the posed model taken as the object's own.
+        ``options`` go to :func:`plan_grasps`."""
+        return plan_grasps(
+            self.surface,
+            scene=scene,
+            gripper=gripper,
+            table_height=self.table_height,
+            occluded=self.occluded,
+            object_tolerance=object_tolerance,
+            **options,
+        )
 
 
 def posed_target(
@@ -88,7 +112,7 @@ def posed_target(
         if viewpoints is None
         else unobserved_space(scene, viewpoints, surface, table_height=table_height)
     )
-    return PosedTarget(surface, occluded)
+    return PosedTarget(surface, occluded, table_height)
 
 
 def plan_grasps_at_pose(
@@ -103,22 +127,11 @@ def plan_grasps_at_pose(
     **options: Any,
 ) -> GraspSet:
     """The grasps of an object found at ``T_scene_model`` in ``scene``:
-    :func:`plan_grasps` on :func:`posed_target`'s surface, against the whole
-    scene, the table and (given ``viewpoints``) the unobserved space, with
-    the scene points within ``object_tolerance`` of the posed model taken as
-    the object's own. ``options`` go to :func:`plan_grasps`."""
+    :meth:`PosedTarget.plan` on :func:`posed_target`'s surface."""
     target = posed_target(
         scene, model, T_scene_model, viewpoints=viewpoints, table_height=table_height
     )
-    return plan_grasps(
-        target.surface,
-        scene=scene,
-        gripper=gripper,
-        table_height=table_height,
-        occluded=target.occluded,
-        object_tolerance=object_tolerance,
-        **options,
-    )
+    return target.plan(scene, gripper, object_tolerance=object_tolerance, **options)
 
 
 __all__ = ["POSED_OBJECT_TOLERANCE", "PosedTarget", "plan_grasps_at_pose", "posed_target"]
