@@ -4,6 +4,7 @@
 //! [`super::grasp_collision`] and to the pad and palm queries of the planner
 //! for many grasps of one hand orientation at once.
 
+use super::axis_binning::{AxisPoints, Binning};
 use super::grasp_collision::{Part, PointKind, Regions};
 use super::gripper::HandBox;
 use super::vec3::{to_frame, Vec3};
@@ -34,6 +35,8 @@ pub struct HandFrameGrid {
     min_z_occluded: Vec<f64>,
     /// Each kept point's scene index and cell, while rebuilding.
     scratch_kept: Vec<(u32, u32)>,
+    /// Each scene point's cell (`nx * ny`: outside the window), while rebuilding about an axis.
+    scratch_cells: Vec<u32>,
 }
 
 impl HandFrameGrid {
@@ -55,6 +58,7 @@ impl HandFrameGrid {
             min_z_foreign: Vec::new(),
             min_z_occluded: Vec::new(),
             scratch_kept: Vec::new(),
+            scratch_cells: Vec::new(),
         }
     }
 
@@ -113,15 +117,7 @@ impl HandFrameGrid {
             self.cell_along(hi[1] - lo[1]) + 1,
         );
         (self.nx, self.ny) = (nx, ny);
-        let cells = nx * ny;
-        // The loops work on local vectors (taken from the grid and put back),
-        // which the compiler keeps in registers.
-        let mut start = std::mem::take(&mut self.start);
-        start.clear();
-        start.resize(cells + 1, 0);
-        // Each kept point's scene index and cell.
-        let mut kept = std::mem::take(&mut self.scratch_kept);
-        kept.clear();
+        let (mut start, mut kept) = self.take_counts();
         for i in 0..count {
             let q = hand(i);
             if !inside(q) {
@@ -133,6 +129,32 @@ impl HandFrameGrid {
             kept.push((i as u32, c as u32));
             start[c + 1] += 1;
         }
+        self.fill(start, kept, kinds, hand);
+    }
+
+    /// The cell starts, zeroed for the layout set, and the list of kept
+    /// points, emptied (both taken from the grid: the loops keep local
+    /// vectors in registers).
+    fn take_counts(&mut self) -> (Vec<u32>, Vec<(u32, u32)>) {
+        let mut start = std::mem::take(&mut self.start);
+        start.clear();
+        start.resize(self.nx * self.ny + 1, 0);
+        let mut kept = std::mem::take(&mut self.scratch_kept);
+        kept.clear();
+        (start, kept)
+    }
+
+    /// Fills the cells of the layout set (origin, `nx`, `ny`) with the `kept`
+    /// points (scene index and cell, by index), their hand coordinates from
+    /// `hand`; `start[c + 1]` holds the number of points of cell `c`.
+    fn fill(
+        &mut self,
+        mut start: Vec<u32>,
+        kept: Vec<(u32, u32)>,
+        kinds: &[PointKind],
+        hand: impl Fn(usize) -> Vec3,
+    ) {
+        let cells = self.nx * self.ny;
         let n = kept.len();
         for c in 0..cells {
             start[c + 1] += start[c];
@@ -194,6 +216,56 @@ impl HandFrameGrid {
         self.min_z = min_z;
         self.max_z = max_z;
         self.scratch_kept = kept;
+    }
+
+    /// As [`HandFrameGrid::rebuild_from`] for the hand frame turned by cosine
+    /// and sine `turn` about a closing axis, with the scene in that axis's
+    /// basis: the same grid, bit for bit, with the points' cells found four
+    /// at a time where the CPU can.
+    pub fn rebuild_about_axis(
+        &mut self,
+        points: &AxisPoints,
+        turn: (f64, f64),
+        kinds: &[PointKind],
+        window: ([f64; 3], [f64; 3]),
+    ) {
+        let count = points.len();
+        let (wlo, whi) = window;
+        let span = |k: usize| (whi[k] - wlo[k]) * self.inverse_cell + 1.0;
+        let bounded = wlo.iter().chain(&whi).all(|v| v.is_finite());
+        if !(bounded && span(0) * span(1) <= (4 * count + 4096) as f64) {
+            self.rebuild_from(count, kinds, window, |i| points.hand(turn, i));
+            return;
+        }
+        self.mirrored = false;
+        let lo = [wlo[0], wlo[1]];
+        self.origin = lo;
+        let (nx, ny) = (
+            self.cell_along(whi[0] - lo[0]) + 1,
+            self.cell_along(whi[1] - lo[1]) + 1,
+        );
+        (self.nx, self.ny) = (nx, ny);
+        let mut cells = std::mem::take(&mut self.scratch_cells);
+        cells.clear();
+        cells.resize(count, 0);
+        let binning = Binning {
+            turn,
+            window,
+            inverse_cell: self.inverse_cell,
+            nx,
+            ny,
+        };
+        binning.cells_of(points, &mut cells);
+        let (mut start, mut kept) = self.take_counts();
+        let outside = (nx * ny) as u32;
+        for (i, &c) in cells.iter().enumerate() {
+            if c != outside {
+                kept.push((i as u32, c));
+                start[c as usize + 1] += 1;
+            }
+        }
+        self.scratch_cells = cells;
+        self.fill(start, kept, kinds, |i| points.hand(turn, i));
     }
 
     /// Whether the queries are asked in the hand frame turned by pi about the
@@ -509,5 +581,81 @@ fn larger(a: f64, b: f64) -> f64 {
         b
     } else {
         a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grasp::grasp_candidates::{axis_to_hand, closing_basis};
+    use crate::test_shapes::three_boxes;
+
+    /// Everything a query reads, to compare two grids.
+    type Contents = (
+        [f64; 2],
+        usize,
+        usize,
+        Vec<Vec3>,
+        Vec<u32>,
+        Vec<PointKind>,
+        Vec<u32>,
+        Vec<f64>,
+        Vec<f64>,
+        Vec<f64>,
+        Vec<f64>,
+    );
+
+    fn contents(g: &HandFrameGrid) -> Contents {
+        (
+            g.origin,
+            g.nx,
+            g.ny,
+            g.points.clone(),
+            g.index.clone(),
+            g.kinds.clone(),
+            g.start.clone(),
+            g.min_z.clone(),
+            g.max_z.clone(),
+            g.min_z_foreign.clone(),
+            g.min_z_occluded.clone(),
+        )
+    }
+
+    #[test]
+    fn binning_about_an_axis_gives_the_grid_of_the_hand_coordinates() {
+        let (scene, _) = three_boxes(6000, 7);
+        let kinds: Vec<PointKind> = (0..scene.len())
+            .map(|i| match i % 7 {
+                0 => PointKind::Foreign,
+                1 => PointKind::Occluded,
+                _ => PointKind::Object,
+            })
+            .collect();
+        let closing = crate::grasp::vec3::normalize([0.3, -0.5, 0.8]);
+        let (first, second) = closing_basis(closing);
+        let mut points = AxisPoints::default();
+        points.project(&scene, (first, second, closing));
+        let (mut about, mut from) = (HandFrameGrid::new(0.004), HandFrameGrid::new(0.004));
+        for (k, turn) in [0.0f64, 0.7, 2.0, 4.4].iter().enumerate() {
+            let (s, c) = turn.sin_cos();
+            // Windows that cut the scene, then one that keeps all of it, and
+            // one so large that the grid spans only the points kept.
+            let windows = [
+                ([-0.05, -0.02, -0.08], [0.04, 0.03, 0.02]),
+                ([-0.01 * k as f64, -0.1, -0.1], [0.1, 0.0, 0.1]),
+                ([-1.0; 3], [1.0; 3]),
+                HandFrameGrid::everything(),
+            ];
+            for window in windows {
+                for kinds in [&kinds[..], &[]] {
+                    about.rebuild_about_axis(&points, (c, s), kinds, window);
+                    from.rebuild_from(scene.len(), kinds, window, |i| {
+                        axis_to_hand((c, s), [points.u[i], points.v[i], points.y[i]])
+                    });
+                    assert!(!about.points.is_empty());
+                    assert_eq!(contents(&about), contents(&from), "turn {turn}, {window:?}");
+                }
+            }
+        }
     }
 }

@@ -14,6 +14,7 @@
 // Small fixed-size loops over coordinates read best with indices.
 #![allow(clippy::needless_range_loop)]
 
+pub mod axis_binning;
 pub mod force_closure;
 pub mod grasp_candidates;
 pub mod grasp_collision;

@@ -2,23 +2,24 @@
 //! `z` negated) share one binning of the scene: the grid is binned in the
 //! first's frame and answers the second's queries mirrored.
 
-use super::{Approach, Context, OrientationGrasps};
+use super::{Approach, Context, OrientationGrasps, Projection};
 use crate::grasp::grasp_collision::HandFrameGrid;
-use crate::grasp::vec3::Vec3;
 
 impl Context<'_> {
     /// The grasps of the approach `direct` and of `turned` (None: no contact
-    /// pair), `hand(i)` the hand coordinates of scene point `i` in `direct`'s
-    /// frame, all within `across` in hand `x` and `y` (lower and upper
-    /// corners); `witness` as in [`Context::palm_stops_every_seed`].
+    /// pair), `turn` the cosine and sine of `direct` about the closing axis
+    /// of `projection` (the scene in that axis's basis, filled);
+    /// `witness` as in [`Context::palm_stops_every_seed`].
     pub(super) fn grasps_of_pair(
         &self,
         grid: &mut HandFrameGrid,
         witness: &mut usize,
-        (hand, across): (impl Fn(usize) -> Vec3, ([f64; 2], [f64; 2])),
+        (projection, turn): (&Projection, (f64, f64)),
         direct: Option<Approach>,
         turned: Option<Approach>,
     ) -> [OrientationGrasps; 2] {
+        let (points, across) = (&*projection.points, projection.across);
+        let hand = |i: usize| points.hand(turn, i);
         let turned_hand = |i: usize| {
             let [x, y, z] = hand(i);
             [-x, y, -z]
@@ -30,7 +31,7 @@ impl Context<'_> {
         // nothing slides: only the contact pairs count, and no grid is binned.
         let stopped = direct
             .as_ref()
-            .is_none_or(|a| self.palm_stops_every_seed(a, &hand, witness))
+            .is_none_or(|a| self.palm_stops_every_seed(a, hand, witness))
             && turned
                 .as_ref()
                 .is_none_or(|a| self.palm_stops_every_seed(a, turned_hand, witness));
@@ -65,7 +66,7 @@ impl Context<'_> {
                 window.1[2],
             ],
         );
-        grid.rebuild_from(self.scene.len(), self.kinds, window, &hand);
+        grid.rebuild_about_axis(points, turn, self.kinds, window);
         if let Some(d) = &direct {
             out[0] = self.grasps_of(grid, d);
         }

@@ -20,10 +20,11 @@
 
 use rayon::prelude::*;
 
+use super::axis_binning::AxisPoints;
 use super::force_closure::FrictionCone;
 use super::grasp_candidates::{
-    approach_angle, axis_to_hand, cell_direction, closing_basis, closing_cell_pairs,
-    finger_candidates, frame_about,
+    approach_angle, cell_direction, closing_basis, closing_cell_pairs, finger_candidates,
+    frame_about,
 };
 use super::grasp_collision::{CollisionModel, HandFrameGrid, PointKind, TablePlane};
 use std::hash::BuildHasherDefault;
@@ -315,7 +316,13 @@ pub fn plan_grasps_among(
     let per_orientation: Vec<OrientationGrasps> = pairs
         .par_iter()
         .map_init(
-            || (HandFrameGrid::new(options.collision_cell), Vec::new(), 0),
+            || {
+                (
+                    HandFrameGrid::new(options.collision_cell),
+                    AxisPoints::default(),
+                    0,
+                )
+            },
             |(grid, projected, witness), p| {
                 let closing = closing_axis(&begi, &opposite, &normals, p.cell, options.bandwidth);
                 let (first, second) = closing_basis(closing);
@@ -323,7 +330,7 @@ pub fn plan_grasps_among(
                     closing,
                     first,
                     second,
-                    values: projected,
+                    points: projected,
                     across: ([0.0; 2], [0.0; 2]),
                     ready: false,
                 };
@@ -362,12 +369,10 @@ pub fn plan_grasps_among(
                         continue;
                     }
                     projection.fill(context.scene);
-                    let values = &projection.values;
-                    let hand = |i: usize| axis_to_hand((c, s), values[i]);
                     let [d, t] = context.grasps_of_pair(
                         grid,
                         witness,
-                        (hand, projection.across),
+                        (&projection, (c, s)),
                         direct,
                         turned,
                     );
@@ -451,7 +456,7 @@ struct Projection<'a> {
     closing: Vec3,
     first: Vec3,
     second: Vec3,
-    values: &'a mut Vec<Vec3>,
+    points: &'a mut AxisPoints,
     /// Bounds of hand `x` and `y` of every point in any approach about the
     /// axis (lower and upper corners).
     across: ([f64; 2], [f64; 2]),
@@ -463,17 +468,11 @@ impl Projection<'_> {
         if self.ready {
             return;
         }
-        let (e1, e2, d) = (self.first, self.second, self.closing);
-        self.values.clear();
-        self.values.extend(scene.iter().map(|&p| {
-            [
-                super::vec3::dot(p, e1),
-                super::vec3::dot(p, e2),
-                super::vec3::dot(p, d),
-            ]
-        }));
+        self.points
+            .project(scene, (self.first, self.second, self.closing));
         let (mut radius2, mut lo, mut hi) = (0.0f64, f64::INFINITY, f64::NEG_INFINITY);
-        for &[u, v, y] in self.values.iter() {
+        let p = &*self.points;
+        for ((&u, &v), &y) in p.u.iter().zip(&p.v).zip(&p.y) {
             radius2 = radius2.max(u * u + v * v);
             lo = lo.min(y);
             hi = hi.max(y);
