@@ -245,8 +245,8 @@ impl HandFrameGrid {
             self.cell_along(whi[1] - lo[1]) + 1,
         );
         (self.nx, self.ny) = (nx, ny);
+        // Every entry is written below: only growth is cleared.
         let mut cells = std::mem::take(&mut self.scratch_cells);
-        cells.clear();
         cells.resize(count, 0);
         let binning = Binning {
             turn,
