@@ -33,6 +33,12 @@ pub struct HandFrameGrid {
     max_z: Vec<f64>,
     min_z_foreign: Vec<f64>,
     min_z_occluded: Vec<f64>,
+    /// Per block of `BLOCK` x `BLOCK` cells (`block_nx` to a row), the
+    /// smallest and largest z of its points: a palm's footprint covers
+    /// hundreds of cells, most of them answered a block at a time.
+    block_nx: usize,
+    block_min_z: Vec<f64>,
+    block_max_z: Vec<f64>,
     /// Each kept point's scene index and cell, while rebuilding.
     scratch_kept: Vec<(u32, u32)>,
     /// Each scene point's cell (`nx * ny`: outside the window), while rebuilding about an axis.
@@ -57,6 +63,9 @@ impl HandFrameGrid {
             max_z: Vec::new(),
             min_z_foreign: Vec::new(),
             min_z_occluded: Vec::new(),
+            block_nx: 0,
+            block_min_z: Vec::new(),
+            block_max_z: Vec::new(),
             scratch_kept: Vec::new(),
             scratch_cells: Vec::new(),
         }
@@ -210,12 +219,49 @@ impl HandFrameGrid {
             start[c] = start[c - 1];
         }
         start[0] = 0;
+        self.scratch_kept = kept;
         self.start = start;
         self.points = points;
         self.index = index;
         self.min_z = min_z;
         self.max_z = max_z;
-        self.scratch_kept = kept;
+        self.fill_blocks();
+    }
+
+    /// The blocks' z extremes, from their cells'.
+    fn fill_blocks(&mut self) {
+        let (nx, ny) = (self.nx, self.ny);
+        let block_nx = nx.div_ceil(BLOCK);
+        let blocks = block_nx * ny.div_ceil(BLOCK);
+        self.block_nx = block_nx;
+        self.block_min_z.clear();
+        self.block_min_z.resize(blocks, f64::INFINITY);
+        self.block_max_z.clear();
+        self.block_max_z.resize(blocks, f64::NEG_INFINITY);
+        for iy in 0..ny {
+            let row = (iy / BLOCK) * block_nx;
+            for ix in 0..nx {
+                let (c, k) = (iy * nx + ix, row + ix / BLOCK);
+                self.block_min_z[k] = smaller(self.block_min_z[k], self.min_z[c]);
+                self.block_max_z[k] = larger(self.block_max_z[k], self.max_z[c]);
+            }
+        }
+    }
+
+    /// The blocks over the cells `[ix0, ix1] x [iy0, iy1]`, each as its
+    /// index and the part of that range it holds.
+    fn blocks_over(
+        &self,
+        (ix0, ix1): (usize, usize),
+        (iy0, iy1): (usize, usize),
+    ) -> impl Iterator<Item = (usize, (usize, usize), (usize, usize))> + '_ {
+        (iy0 / BLOCK..=iy1 / BLOCK).flat_map(move |by| {
+            (ix0 / BLOCK..=ix1 / BLOCK).map(move |bx| {
+                let xs = (ix0.max(bx * BLOCK), ix1.min(bx * BLOCK + BLOCK - 1));
+                let ys = (iy0.max(by * BLOCK), iy1.min(by * BLOCK + BLOCK - 1));
+                (by * self.block_nx + bx, xs, ys)
+            })
+        })
     }
 
     /// As [`HandFrameGrid::rebuild_from`] for the hand frame turned by cosine
@@ -341,24 +387,31 @@ impl HandFrameGrid {
         let Some((iy0, iy1)) = self.range(1, b.lo[1], b.hi[1]) else {
             return false;
         };
-        for iy in iy0..iy1 + 1 {
-            let row = iy * self.nx;
-            for c in row + ix0..row + ix1 + 1 {
-                if nearest[c] > b.hi[2] || self.max_z[c] < b.lo[2] {
-                    continue;
-                }
-                let cell = self.start[c] as usize..self.start[c + 1] as usize;
-                let points = &self.points[cell.clone()];
-                let hit = if kind == PointKind::Object {
-                    points.iter().any(|&q| b.contains(q))
-                } else {
-                    points
-                        .iter()
-                        .zip(&self.kinds[cell])
-                        .any(|(&q, &k)| k >= kind && b.contains(q))
-                };
-                if hit {
-                    return true;
+        // A block none of whose points lies in the box's z range holds none
+        // of the kind asked either.
+        for (k, (ix0, ix1), (iy0, iy1)) in self.blocks_over((ix0, ix1), (iy0, iy1)) {
+            if self.block_min_z[k] > b.hi[2] || self.block_max_z[k] < b.lo[2] {
+                continue;
+            }
+            for iy in iy0..iy1 + 1 {
+                let row = iy * self.nx;
+                for c in row + ix0..row + ix1 + 1 {
+                    if nearest[c] > b.hi[2] || self.max_z[c] < b.lo[2] {
+                        continue;
+                    }
+                    let cell = self.start[c] as usize..self.start[c + 1] as usize;
+                    let points = &self.points[cell.clone()];
+                    let hit = if kind == PointKind::Object {
+                        points.iter().any(|&q| b.contains(q))
+                    } else {
+                        points
+                            .iter()
+                            .zip(&self.kinds[cell])
+                            .any(|(&q, &k)| k >= kind && b.contains(q))
+                    };
+                    if hit {
+                        return true;
+                    }
                 }
             }
         }
@@ -385,41 +438,65 @@ impl HandFrameGrid {
         else {
             return f64::INFINITY;
         };
-        let (near, far) = if sign > 0.0 {
-            (&self.min_z, &self.max_z)
+        let ((near, far), (block_near, block_far)) = if sign > 0.0 {
+            (
+                (&self.min_z, &self.max_z),
+                (&self.block_min_z, &self.block_max_z),
+            )
         } else {
-            (&self.max_z, &self.min_z)
+            (
+                (&self.max_z, &self.min_z),
+                (&self.block_max_z, &self.block_min_z),
+            )
         };
         let mut best = f64::INFINITY;
         let h = self.cell;
-        // Cells wholly inside the footprint answer from their nearest z alone.
+        // Cells (and blocks) wholly inside the footprint answer from their
+        // nearest z alone. A block is inside when its first and last cells are.
         let inside = |i: usize, axis: usize| {
             let a = self.origin[axis] + i as f64 * h;
             a >= lo[axis] && a + h <= hi[axis]
         };
-        for iy in iy0..iy1 + 1 {
-            let row = iy * self.nx;
-            let row_inside = inside(iy, 1);
-            for c in row + ix0..row + ix1 + 1 {
-                let (w_near, w_far) = (sign * near[c], sign * far[c]);
-                if w_far < floor || w_near >= best {
-                    continue;
-                }
-                if row_inside && w_near >= floor && inside(c - row, 0) {
-                    best = w_near;
-                    continue;
-                }
-                let cell = self.start[c] as usize..self.start[c + 1] as usize;
-                for q in &self.points[cell] {
-                    let w = sign * q[2];
-                    if w >= floor
-                        && w < best
-                        && q[0] >= lo[0]
-                        && q[0] <= hi[0]
-                        && q[1] >= lo[1]
-                        && q[1] <= hi[1]
-                    {
-                        best = w;
+        let whole = |(first, last): (usize, usize), axis: usize, count: usize| {
+            let block = first / BLOCK * BLOCK;
+            first == block
+                && last == (block + BLOCK - 1).min(count - 1)
+                && inside(first, axis)
+                && inside(last, axis)
+        };
+        for (k, (ix0, ix1), (iy0, iy1)) in self.blocks_over((ix0, ix1), (iy0, iy1)) {
+            let (w_near, w_far) = (sign * block_near[k], sign * block_far[k]);
+            if w_far < floor || w_near >= best {
+                continue;
+            }
+            if w_near >= floor && whole((ix0, ix1), 0, self.nx) && whole((iy0, iy1), 1, self.ny) {
+                best = w_near;
+                continue;
+            }
+            for iy in iy0..iy1 + 1 {
+                let row = iy * self.nx;
+                let row_inside = inside(iy, 1);
+                for c in row + ix0..row + ix1 + 1 {
+                    let (w_near, w_far) = (sign * near[c], sign * far[c]);
+                    if w_far < floor || w_near >= best {
+                        continue;
+                    }
+                    if row_inside && w_near >= floor && inside(c - row, 0) {
+                        best = w_near;
+                        continue;
+                    }
+                    let cell = self.start[c] as usize..self.start[c + 1] as usize;
+                    for q in &self.points[cell] {
+                        let w = sign * q[2];
+                        if w >= floor
+                            && w < best
+                            && q[0] >= lo[0]
+                            && q[0] <= hi[0]
+                            && q[1] >= lo[1]
+                            && q[1] <= hi[1]
+                        {
+                            best = w;
+                        }
                     }
                 }
             }
@@ -555,6 +632,9 @@ impl HandFrameGrid {
     }
 }
 
+/// Cells to a block's side.
+const BLOCK: usize = 4;
+
 /// The whole cells in `scaled` (an offset in cells, saturating at 0 below
 /// and in `u32` above: a grid has far fewer cells); the cast through `u32` is
 /// cheaper than the saturating cast to `usize`.
@@ -619,6 +699,67 @@ mod tests {
             g.min_z_foreign.clone(),
             g.min_z_occluded.clone(),
         )
+    }
+
+    #[test]
+    fn the_nearest_z_and_box_queries_agree_with_brute_force() {
+        use crate::grasp::vec3::to_frame;
+        let (scene, _) = three_boxes(8000, 3);
+        let axes = crate::grasp::grasp_candidates::orientations_about(
+            crate::grasp::vec3::normalize([0.2, 0.9, -0.4]),
+            5,
+        )[2];
+        let hand: Vec<Vec3> = scene.iter().map(|&p| to_frame(&axes, p)).collect();
+        let mut grid = HandFrameGrid::new(0.004);
+        grid.rebuild(&scene, &[], &axes, HandFrameGrid::everything());
+        assert!(
+            grid.nx > 4 * BLOCK && grid.ny > 4 * BLOCK,
+            "{} x {}",
+            grid.nx,
+            grid.ny
+        );
+        let (mut found, mut hits) = (0, 0);
+        for k in 0..400 {
+            // Footprints from a cell to most of the scene, floors cutting through it.
+            let t = k as f64;
+            let centre = [0.05 * (0.37 * t).sin(), 0.05 * (0.91 * t).cos()];
+            let half = [
+                0.002 + 0.05 * (0.5 + 0.5 * (1.3 * t).sin()),
+                0.002 + 0.002 * (k % 30) as f64,
+            ];
+            let (lo, hi) = (
+                [centre[0] - half[0], centre[1] - half[1]],
+                [centre[0] + half[0], centre[1] + half[1]],
+            );
+            let floor = 0.06 * (0.23 * t).sin();
+            for mirrored in [false, true] {
+                grid.set_mirrored(mirrored);
+                let asked = |q: Vec3| if mirrored { [-q[0], q[1], -q[2]] } else { q };
+                let over =
+                    |q: Vec3| q[0] >= lo[0] && q[0] <= hi[0] && q[1] >= lo[1] && q[1] <= hi[1];
+                let brute = hand
+                    .iter()
+                    .map(|&q| asked(q))
+                    .filter(|&q| over(q) && q[2] >= floor)
+                    .map(|q| q[2])
+                    .fold(f64::INFINITY, f64::min);
+                assert_eq!(
+                    grid.nearest_z(lo, hi, floor),
+                    brute,
+                    "query {k}, mirrored {mirrored}"
+                );
+                found += usize::from(brute.is_finite());
+                let b = HandBox {
+                    lo: [lo[0], lo[1], floor],
+                    hi: [hi[0], hi[1], floor + 0.01],
+                };
+                let any = hand.iter().any(|&q| b.contains(asked(q)));
+                assert_eq!(grid.any_in_box(&b, PointKind::Object), any, "box {k}");
+                hits += usize::from(any);
+            }
+        }
+        assert!(found > 200 && found < 750, "{found}");
+        assert!(hits > 100 && hits < 700, "{hits}");
     }
 
     #[test]
