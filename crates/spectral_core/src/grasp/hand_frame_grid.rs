@@ -101,15 +101,10 @@ impl HandFrameGrid {
             let across = (q[0] >= wlo[0]) & (q[0] <= whi[0]) & (q[1] >= wlo[1]) & (q[1] <= whi[1]);
             across & (q[2] >= wlo[2]) & (q[2] <= whi[2])
         };
-        // The grid spans the window across the approach axis where it is
-        // bounded and not much larger than the points need (the planner's
-        // are), so that each point is binned as it is first seen; else the
-        // kept points' extent, found by a first pass.
-        let (mut lo, mut hi) = ([wlo[0], wlo[1]], [whi[0], whi[1]]);
-        let span = |k: usize| (hi[k] - lo[k]) * self.inverse_cell + 1.0;
-        let bounded = lo.iter().chain(&hi).all(|v| v.is_finite());
-        if !(bounded && span(0) * span(1) <= (4 * count + 4096) as f64) {
-            (lo, hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        // Each point is binned as it is first seen where the grid can span
+        // the window; else over the kept points' extent, found by a first pass.
+        if !self.lay_over_window(count, window) {
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
             for q in (0..count).map(&hand).filter(|&q| inside(q)) {
                 for k in 0..2 {
                     lo[k] = smaller(lo[k], q[k]);
@@ -119,13 +114,9 @@ impl HandFrameGrid {
             if lo[0] > hi[0] {
                 (lo, hi) = ([0.0; 2], [0.0; 2]);
             }
+            self.lay_out(lo, hi);
         }
-        self.origin = lo;
-        let (nx, ny) = (
-            self.cell_along(hi[0] - lo[0]) + 1,
-            self.cell_along(hi[1] - lo[1]) + 1,
-        );
-        (self.nx, self.ny) = (nx, ny);
+        let (lo, nx, ny) = (self.origin, self.nx, self.ny);
         let (mut start, mut kept) = self.take_counts();
         for i in 0..count {
             let q = hand(i);
@@ -139,6 +130,28 @@ impl HandFrameGrid {
             start[c + 1] += 1;
         }
         self.fill(start, kept, kinds, hand);
+    }
+
+    /// Lays the grid over the window across the approach axis, its lower
+    /// corner the origin, where the window is bounded there and not much
+    /// larger than `count` points need (the planner's are); false, with the
+    /// layout untouched, where it is not.
+    fn lay_over_window(&mut self, count: usize, (wlo, whi): ([f64; 3], [f64; 3])) -> bool {
+        let (lo, hi) = ([wlo[0], wlo[1]], [whi[0], whi[1]]);
+        let span = |k: usize| (hi[k] - lo[k]) * self.inverse_cell + 1.0;
+        let bounded = lo.iter().chain(&hi).all(|v| v.is_finite());
+        if !(bounded && span(0) * span(1) <= (4 * count + 4096) as f64) {
+            return false;
+        }
+        self.lay_out(lo, hi);
+        true
+    }
+
+    /// Sets the grid's origin `lo` and the cells to cover `hi` (hand `x`, `y`).
+    fn lay_out(&mut self, lo: [f64; 2], hi: [f64; 2]) {
+        self.origin = lo;
+        self.nx = self.cell_along(hi[0] - lo[0]) + 1;
+        self.ny = self.cell_along(hi[1] - lo[1]) + 1;
     }
 
     /// The cell starts, zeroed for the layout set, and the list of kept
@@ -276,21 +289,12 @@ impl HandFrameGrid {
         window: ([f64; 3], [f64; 3]),
     ) {
         let count = points.len();
-        let (wlo, whi) = window;
-        let span = |k: usize| (whi[k] - wlo[k]) * self.inverse_cell + 1.0;
-        let bounded = wlo.iter().chain(&whi).all(|v| v.is_finite());
-        if !(bounded && span(0) * span(1) <= (4 * count + 4096) as f64) {
+        if !self.lay_over_window(count, window) {
             self.rebuild_from(count, kinds, window, |i| points.hand(turn, i));
             return;
         }
         self.mirrored = false;
-        let lo = [wlo[0], wlo[1]];
-        self.origin = lo;
-        let (nx, ny) = (
-            self.cell_along(whi[0] - lo[0]) + 1,
-            self.cell_along(whi[1] - lo[1]) + 1,
-        );
-        (self.nx, self.ny) = (nx, ny);
+        let (nx, ny) = (self.nx, self.ny);
         // Every entry is written below: only growth is cleared.
         let mut cells = std::mem::take(&mut self.scratch_cells);
         cells.resize(count, 0);
