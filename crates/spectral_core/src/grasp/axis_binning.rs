@@ -57,7 +57,7 @@ pub(super) struct Binning {
 
 impl Binning {
     /// Writes the cell (`iy * nx + ix`) of every point of `points` into
-    /// `cells` (as long), `nx * ny` for those outside the window: the cells
+    /// `cells` (one per point), `nx * ny` for those outside the window: the cells
     /// [`super::hand_frame_grid::HandFrameGrid::rebuild_from`] would give them.
     pub fn cells_of(&self, points: &AxisPoints, cells: &mut [u32]) {
         #[cfg(target_arch = "x86_64")]
@@ -102,6 +102,8 @@ impl Binning {
             .zip(&points.v)
             .zip(&points.y)
         {
+            // `axis_to_hand`'s formula, so that the cells are those of the
+            // hand coordinates the grid then stores.
             let x = c * v - s * u;
             let z = c * u + s * v;
             let inside = (x >= lo[0])
