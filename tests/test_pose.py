@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -196,26 +198,36 @@ def turn_raw_ranking(
     return asked
 
 
+def first_heap_object(
+    objects: Any, heap_scan: Any
+) -> tuple[Any, st.PoseEstimator, np.ndarray, Callable[[np.ndarray], bool]]:
+    """The scan of the heap, an estimator for its first object, the cameras'
+    viewpoints, and whether a pose of that object is right (ADD-S under a
+    tenth of its diameter)."""
+    heap, scan = heap_scan
+    name = heap.names[0]
+    model = reference_cloud(objects[name], 20000, seed=0)
+
+    def is_right(T: np.ndarray) -> bool:
+        return add_s(model, T, heap.poses()[name]) < 0.1 * diameter(objects[name])
+
+    return scan, st.PoseEstimator(model), viewpoints_of(scan.T_world_cameras), is_right
+
+
 def test_a_second_look_down_the_raw_ranking_finds_what_the_first_missed(  # type: ignore[no-untyped-def]
     objects, heap_scan, monkeypatch
 ) -> None:
     # The first refinement is handed the worst raw poses (its ranking turned
     # upside down, no pose by fitness alone); the second look goes down the
     # true ranking and must find the object, where without it nothing is found.
-    heap, scan = heap_scan
-    name = heap.names[0]
-    model = reference_cloud(objects[name], 20000, seed=0)
-    estimator = st.PoseEstimator(model)
-    views = viewpoints_of(scan.T_world_cameras)
+    scan, estimator, views, is_right = first_heap_object(objects, heap_scan)
     asked = turn_raw_ranking(monkeypatch, estimator, calls=1)
     monkeypatch.setattr(st.pose.estimator, "QUICK_ONLY_REFINEMENTS", 0)
     monkeypatch.setattr(st.pose.estimator, "UNPENALISED_REFINEMENTS", 0)
     result = estimator.estimate(scan.cloud, viewpoints=views, keep_raw=True)
     assert len(asked) == 2
     assert result.found
-    assert add_s(model, result.best.T_scene_model, heap.poses()[name]) < 0.1 * diameter(
-        objects[name]
-    )
+    assert is_right(result.best.T_scene_model)
     assert result.raw is not None
     second = st.pose.estimator.SECOND_LOOK
     assert len(set(result.raw.refined.tolist())) == estimator.refine + second
@@ -231,19 +243,13 @@ def test_the_best_raw_poses_before_the_overhang_test_are_refined(  # type: ignor
     # The overhang-penalised ranking is turned upside down and no second look
     # or pose by fitness alone is allowed: only the best raw poses by their
     # unpenalised value, refined as well, can find the object.
-    heap, scan = heap_scan
-    name = heap.names[0]
-    model = reference_cloud(objects[name], 20000, seed=0)
-    estimator = st.PoseEstimator(model)
-    views = viewpoints_of(scan.T_world_cameras)
+    scan, estimator, views, is_right = first_heap_object(objects, heap_scan)
     turn_raw_ranking(monkeypatch, estimator, calls=None)
     monkeypatch.setattr(st.pose.estimator, "QUICK_ONLY_REFINEMENTS", 0)
     monkeypatch.setattr(st.pose.estimator, "SECOND_LOOK", 0)
     result = estimator.estimate(scan.cloud, viewpoints=views)
     assert result.found
-    assert add_s(model, result.best.T_scene_model, heap.poses()[name]) < 0.1 * diameter(
-        objects[name]
-    )
+    assert is_right(result.best.T_scene_model)
     monkeypatch.setattr(st.pose.estimator, "UNPENALISED_REFINEMENTS", 0)
     assert not estimator.estimate(scan.cloud, viewpoints=views).found
 
