@@ -308,12 +308,19 @@ impl HandFrameGrid {
         binning.cells_of(points, &mut cells);
         let (mut start, mut kept) = self.take_counts();
         let outside = (nx * ny) as u32;
+        // Branch-free: every point is written to the list and counted, the
+        // list advancing past kept points only; points outside are counted
+        // in one extra slot, dropped after.
+        start.push(0);
+        kept.resize(count, (0, 0));
+        let mut n = 0;
         for (i, &c) in cells.iter().enumerate() {
-            if c != outside {
-                kept.push((i as u32, c));
-                start[c as usize + 1] += 1;
-            }
+            kept[n] = (i as u32, c);
+            n += usize::from(c != outside);
+            start[c as usize + 1] += 1;
         }
+        start.pop();
+        kept.truncate(n);
         self.scratch_cells = cells;
         self.fill(start, kept, kinds, |i| points.hand(turn, i));
     }
