@@ -412,6 +412,7 @@ def main() -> None:
                 found.best.T_scene_model,
                 viewpoints=views,
                 table_height=0.0,
+                backdrop=scan.backdrop,
             )
             obj, hidden = target.surface, target.occluded
             grasps = target.plan(scan.cloud, max_grasps=1)

@@ -46,7 +46,13 @@ def main() -> None:
     surface = reference_cloud(objects[TARGET], 6000, seed=0)
     table = scan.crop_band[0]
     grasps = st.plan_grasps_at_pose(
-        scan.cloud, surface, T, viewpoints=views, table_height=table, max_grasps=10
+        scan.cloud,
+        surface,
+        T,
+        viewpoints=views,
+        table_height=table,
+        backdrop=scan.backdrop,
+        max_grasps=10,
     )
     print(f"{len(grasps)} best grasps" if len(grasps) else f"no grasp: {grasps.reason}")
     for rank in range(min(3, len(grasps))):

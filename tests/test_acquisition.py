@@ -68,6 +68,25 @@ def test_no_table_points_and_normals_face_the_camera(scanned: tuple[ObjectSet, H
     assert np.all(np.einsum("ij,ij->i", cloud.normals, to_camera) > 0)
 
 
+def test_the_backdrop_is_what_the_cloud_leaves_out(scanned: tuple[ObjectSet, Heap, Scan]) -> None:
+    _, heap, scan = scanned
+    backdrop = scan.backdrop
+    assert backdrop.ndim == 2 and backdrop.shape[1] == 3 and len(backdrop) > len(scan.cloud)
+    x0, x1, y0, y1 = heap.cell.table_extent
+    over_table = (
+        (backdrop[:, 0] > x0)
+        & (backdrop[:, 0] < x1)
+        & (backdrop[:, 1] > y0)
+        & (backdrop[:, 1] < y1)
+    )
+    # Over the table it is the table top within the crop margin (and the
+    # robot, which is not over it here); the rest lies off the table.
+    lo, hi = scan.crop_band
+    assert np.all(backdrop[over_table, 2] <= hi + 1e-9)
+    assert over_table.mean() > 0.5
+    assert nearest_distances(backdrop, scan.cloud.points).min() > 0.0
+
+
 def test_scene_command_writes_cloud_truth_and_picture(tmp_path: Path) -> None:
     assert cli.main(["scene", "--seed", "2", "--objects", "6", "--out", str(tmp_path)]) == 0
     truth = json.loads((tmp_path / "ground_truth.json").read_text())
@@ -80,6 +99,8 @@ def test_scene_command_writes_cloud_truth_and_picture(tmp_path: Path) -> None:
     # The band the scan cropped, for the pose estimator: no point lies in it.
     lo, hi = truth["crop_band"]
     assert lo < hi and cloud.points[:, 2].min() > hi
+    backdrop = np.load(tmp_path / truth["backdrop"])
+    assert backdrop.ndim == 2 and backdrop.shape[1] == 3 and len(backdrop) > len(cloud)
 
 
 @pytest.mark.skipif(not YCB.is_dir(), reason="the YCB development meshes are not present")

@@ -264,3 +264,50 @@ def test_the_crevice_before_a_neighbours_seen_face_is_free_near_the_target() -> 
     assert behind_face(on) == behind_face(off) > 20
     with pytest.raises(OutOfRangeError, match="front_reach"):
         unobserved_space(scan, views, target, front_reach=-0.01)
+
+
+def camera_at(origin: list[float], target: list[float]) -> np.ndarray:
+    """``T_world_camera`` of an optical frame at ``origin`` looking at ``target``."""
+    forward = np.subtract(target, origin) / np.linalg.norm(np.subtract(target, origin))
+    right = np.cross(forward, [0.0, 1.0, 0.0] if abs(forward[1]) < 0.9 else [1.0, 0.0, 0.0])
+    right /= np.linalg.norm(right)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = right, np.cross(forward, right), forward, origin
+    return T
+
+
+def test_a_hole_the_sensor_left_is_unobserved_where_another_view_has_it_behind_a_surface() -> None:
+    # A box top 5 cm up with a 2 cm patch the sensor did not measure (seen at
+    # a grazing angle, say), the table the scan cropped around it, less what
+    # the patch hid from the camera above.
+    step = 0.002
+    grid = np.stack(np.meshgrid(*[np.arange(-0.05, 0.05 + 1e-9, step)] * 2), -1).reshape(-1, 2)
+    patch = np.all((grid >= 0.0) & (grid <= 0.02), axis=1)
+    top = np.column_stack([grid[~patch], np.full((~patch).sum(), 0.05)])
+    scan = st.PointCloud(top, np.tile([0.0, 0.0, 1.0], (len(top), 1)))
+    floor = np.stack(np.meshgrid(*[np.arange(-0.3, 0.3 + 1e-9, step)] * 2), -1).reshape(-1, 2)
+    shadow = np.all((floor >= -0.002) & (floor <= 0.024), axis=1)
+    backdrop = np.column_stack([floor[~shadow], np.zeros((~shadow).sum())])
+    above = camera_at([0.0, 0.0, 0.5], [0.0, 0.0, 0.0])
+    views = np.stack([above, camera_at([0.3, 0.0, 0.3], [0.0, 0.0, 0.03])])
+    fov = (90.0, 90.0)
+    plain = unobserved_space(
+        scan, views, table_height=0.0, stereo_baseline=0.0, field_of_view_deg=fov
+    )
+    backed = unobserved_space(
+        scan, views, table_height=0.0, stereo_baseline=0.0, field_of_view_deg=fov, backdrop=backdrop
+    )
+
+    def near(points: np.ndarray, centre: list[float]) -> int:
+        """How many of ``points`` lie within a sample spacing of ``centre`` (2 cm tall)."""
+        return int(np.all(np.abs(points - centre) <= [0.005, 0.005, 0.01], axis=1).sum())
+
+    # Under the patch: seen through its hole from above, behind the top from the side.
+    assert near(plain, [0.01, 0.01, 0.03]) == 0
+    assert near(backed, [0.01, 0.01, 0.03]) > 0
+    # Under the measured top it is unobserved either way; over the table beside it, neither.
+    assert near(plain, [-0.025, -0.025, 0.03]) > 0
+    assert near(backed, [-0.025, -0.025, 0.03]) > 0
+    assert near(backed, [0.1, 0.0, 0.02]) == 0
+    with pytest.raises(ShapeError, match="backdrop"):
+        unobserved_space(scan, views, table_height=0.0, backdrop=backdrop[:, :2])

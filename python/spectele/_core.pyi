@@ -81,6 +81,8 @@ class DepthMaps:
         tan_half_fov: tuple[float, float],
         stereo_baseline: float = 0.0,
         crop_band: tuple[float, float] | None = None,
+        backdrop_points: _F64 | None = None,
+        removed_points: _F64 | None = None,
     ) -> None: ...
     def visible(self, points: _F64, normals: _F64, tolerance: float) -> NDArray[np.bool_]:
         """Which posed model points (world frame) some camera could see."""

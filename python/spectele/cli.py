@@ -119,11 +119,29 @@ def _json_file(path: str, what: str, keys: Sequence[str]) -> dict[str, Any]:
 
 
 def _truth(path: str | None) -> dict[str, Any]:
-    """The camera poses and crop band of a scene's ground_truth.json (empty without)."""
+    """The camera poses, crop band and backdrop points of a scene's
+    ground_truth.json (empty without; no backdrop where it names none)."""
     if path is None:
         return {}
+    import numpy as np
+
+    from .errors import FileFormatError
+
     truth = _json_file(path, "scene's ground_truth.json", ["T_world_cameras"])
-    return {"viewpoints": truth["T_world_cameras"], "crop_band": truth.get("crop_band")}
+    backdrop = None
+    if truth.get("backdrop"):
+        backdrop_path = Path(path).parent / str(truth["backdrop"])
+        try:
+            backdrop = np.load(backdrop_path, allow_pickle=False)
+        except (OSError, ValueError) as error:
+            raise FileFormatError(
+                f"{backdrop_path}: the backdrop points {path} names cannot be read ({error})"
+            ) from error
+    return {
+        "viewpoints": truth["T_world_cameras"],
+        "crop_band": truth.get("crop_band"),
+        "backdrop": backdrop,
+    }
 
 
 def _grasps(args: argparse.Namespace) -> int:
@@ -160,7 +178,12 @@ def _grasps(args: argparse.Namespace) -> int:
         T = np.asarray(pose["candidates"][0]["T_scene_model"], dtype=np.float64)
         start = time.perf_counter()
         target = posed_target(
-            scene, model, T, viewpoints=truth.get("viewpoints"), table_height=table_height
+            scene,
+            model,
+            T,
+            viewpoints=truth.get("viewpoints"),
+            table_height=table_height,
+            backdrop=truth.get("backdrop"),
         )
         if target.occluded is not None:
             seconds = time.perf_counter() - start

@@ -23,9 +23,14 @@ impl DepthMaps {
     /// its x axis (a point is seen when both views see it). With `crop_band`
     /// `(lo, hi)`, the scan kept no point at world heights (z) in `[lo, hi)`
     /// (from the table top up): no posed model point there is visible, and
-    /// every point below it, in the table, is.
+    /// every point below it, in the table, is. With `backdrop_points` (what
+    /// the cameras saw that the scene leaves out, such as the cropped table)
+    /// a pixel with no return hides what lies along its ray, except the
+    /// pixels of `removed_points` (left out of the scene on purpose), which
+    /// see through (the core's `DepthMaps::with_backdrop`).
     #[new]
-    #[pyo3(signature = (scene_points, cameras, pixel, tan_half_fov, stereo_baseline = 0.0, crop_band = None))]
+    #[pyo3(signature = (scene_points, cameras, pixel, tan_half_fov, stereo_baseline = 0.0, crop_band = None, backdrop_points = None, removed_points = None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         scene_points: PyReadonlyArray2<'_, f64>,
@@ -34,8 +39,19 @@ impl DepthMaps {
         tan_half_fov: (f64, f64),
         stereo_baseline: f64,
         crop_band: Option<(f64, f64)>,
+        backdrop_points: Option<PyReadonlyArray2<'_, f64>>,
+        removed_points: Option<PyReadonlyArray2<'_, f64>>,
     ) -> PyResult<Self> {
         let points = triples(py, &scene_points, "scene points")?;
+        let backdrop = backdrop_points
+            .as_ref()
+            .map(|b| triples(py, b, "backdrop points"))
+            .transpose()?;
+        let removed = removed_points
+            .as_ref()
+            .map(|r| triples(py, r, "removed points"))
+            .transpose()?
+            .unwrap_or_default();
         let cameras = camera_list(
             py,
             &cameras,
@@ -43,7 +59,10 @@ impl DepthMaps {
             stereo_baseline,
         )?;
         let inner = run_released(py, || {
-            let maps = CoreDepthMaps::new(&points, &cameras, pixel)?;
+            let mut maps = CoreDepthMaps::new(&points, &cameras, pixel)?;
+            if let Some(backdrop) = &backdrop {
+                maps = maps.with_backdrop(backdrop, &removed)?;
+            }
             match crop_band {
                 Some((lo, hi)) => maps.with_crop_band(lo, hi),
                 None => Ok(maps),

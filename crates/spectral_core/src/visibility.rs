@@ -19,6 +19,7 @@
 use crate::error::{Result, SpectralError};
 use crate::euler::Matrix3;
 use crate::icp::validate_points;
+use crate::kdtree::check_finite;
 use crate::rigid::{dot, norm, sub};
 
 /// Model points seen more obliquely than this (cosine) are not judged.
@@ -26,6 +27,23 @@ pub const MIN_FACING_COS: f64 = 0.3;
 
 /// Points this close to the camera plane (or behind it) are not in front of it.
 const MIN_DEPTH: f64 = 1e-6;
+
+/// A pixel without a return among returns on at least this many of its
+/// eight neighbours is a gap between a scan's points, not a hole the sensor
+/// left ([`DepthMaps::with_backdrop`]).
+pub const GAP_NEIGHBOURS: usize = 5;
+
+/// The eight neighbours of a pixel.
+const NEIGHBOURS: [(i64, i64); 8] = [
+    (-1, -1),
+    (-1, 0),
+    (-1, 1),
+    (0, -1),
+    (0, 1),
+    (1, -1),
+    (1, 0),
+    (1, 1),
+];
 
 /// A camera: where it is, and (when its pose is known) its optical frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,6 +78,9 @@ struct Frame {
     lo: [i64; 2],
     size: [i64; 2],
     depth: Vec<f64>,
+    /// Per pixel, whether the sensor measured nothing there
+    /// ([`DepthMaps::with_backdrop`]; empty without a backdrop).
+    holes: Vec<bool>,
 }
 
 /// Checks the depth slack (m) of the visibility tests: finite and >= 0.
@@ -148,6 +169,37 @@ impl DepthMaps {
         })
     }
 
+    /// The same maps with `backdrop` binned in too: what the cameras saw that
+    /// the scene cloud leaves out (the table top a scan crops, anything off
+    /// the table). Every pixel in view then holds a return unless the sensor
+    /// measured nothing there, as it does where it sees a surface at a
+    /// grazing angle or from one stereo view only: such a hole says that its
+    /// ray met something, not where, so [`DepthMaps::hidden`] takes it as
+    /// seeing through a point only where no view has the point behind a
+    /// measured surface. A pixel without a return among returns on at least
+    /// [`GAP_NEIGHBOURS`] of its eight neighbours is a gap between the
+    /// scan's points, not a hole, and takes the nearest of their ranges. The
+    /// pixels of `removed` (points left out of these maps on purpose, such
+    /// as a target's own) are not holes either: they see through.
+    ///
+    /// Errors: non-finite backdrop or removed points.
+    pub fn with_backdrop(mut self, backdrop: &[[f64; 3]], removed: &[[f64; 3]]) -> Result<Self> {
+        check_finite(backdrop, "backdrop points")?;
+        check_finite(removed, "removed points")?;
+        let pixel = self.pixel;
+        for frame in self.cameras.iter_mut().flatten() {
+            frame.bin(backdrop, pixel);
+            let mut through = vec![false; frame.depth.len()];
+            for &p in removed.iter().filter(|&&p| frame.ahead(p)) {
+                if let Some(cell) = frame.cell(frame.project(p, pixel).0) {
+                    through[cell] = true;
+                }
+            }
+            (frame.depth, frame.holes) = frame.holes_and_gaps(&through);
+        }
+        Ok(self)
+    }
+
     /// Which of the posed model's points (scene frame, with unit normals) some
     /// camera could see; `tolerance` is the depth slack (m) of both z-tests.
     pub fn visible(&self, points: &[[f64; 3]], normals: &[[f64; 3]], tolerance: f64) -> Vec<bool> {
@@ -190,20 +242,26 @@ impl DepthMaps {
     /// the borders of silhouettes do not read as seen-through space. Pixels
     /// with no scene point see through (the ray met nothing, or something the
     /// scan dropped, such as the table). A point outside every field of view
-    /// is not hidden: it is outside the scan, not behind anything in it.
+    /// is not hidden: it is outside the scan, not behind anything in it. With
+    /// a backdrop ([`DepthMaps::with_backdrop`]) a hole sees through only a
+    /// point that no view has behind a measured surface.
     pub fn hidden(&self, point: [f64; 3], tolerance: f64) -> bool {
-        let mut in_some_view = false;
+        let (mut in_some_view, mut behind, mut through_hole) = (false, false, false);
         for frame in self.cameras.iter().flatten() {
             if !frame.in_view(point) {
                 continue;
             }
             in_some_view = true;
             let (pixel, range) = frame.project(point, self.pixel);
-            if frame.nearest_around(pixel) > range + tolerance {
+            if frame.is_hole(pixel) {
+                through_hole = true;
+            } else if frame.nearest_around(pixel) > range + tolerance {
                 return false;
+            } else {
+                behind = true;
             }
         }
-        in_some_view
+        in_some_view && (behind || !through_hole)
     }
 }
 
@@ -348,6 +406,7 @@ impl Frame {
             lo: [0; 2],
             size: [0; 2],
             depth: Vec::new(),
+            holes: Vec::new(),
         };
         let projected: Vec<Option<([i64; 2], f64)>> = scene_points
             .iter()
@@ -416,6 +475,59 @@ impl Frame {
         let u = (x / z / pixel).floor() as i64;
         let v = (y / z / pixel).floor() as i64;
         ([u, v], norm(sub(p, self.origin)))
+    }
+
+    /// Bins `points` into the map (nearest range per pixel).
+    fn bin(&mut self, points: &[[f64; 3]], pixel: f64) {
+        for &p in points {
+            if !self.ahead(p) {
+                continue;
+            }
+            let (px, range) = self.project(p, pixel);
+            if let Some(cell) = self.cell(px) {
+                self.depth[cell] = self.depth[cell].min(range);
+            }
+        }
+    }
+
+    /// The map with the gaps between the scan's points filled (a pixel
+    /// without a return, not `through`, with returns on at least
+    /// [`GAP_NEIGHBOURS`] of its neighbours: the nearest of their ranges),
+    /// and which of the other such pixels are holes.
+    fn holes_and_gaps(&self, through: &[bool]) -> (Vec<f64>, Vec<bool>) {
+        let [nu, nv] = self.size;
+        let mut depth = self.depth.clone();
+        let mut holes = vec![false; depth.len()];
+        for u in 0..nu {
+            for v in 0..nv {
+                let cell = (u * nv + v) as usize;
+                if self.depth[cell].is_finite() || through[cell] {
+                    continue;
+                }
+                let (mut returns, mut nearest) = (0, f64::INFINITY);
+                for (du, dv) in NEIGHBOURS {
+                    let (a, b) = (u + du, v + dv);
+                    if (0..nu).contains(&a) && (0..nv).contains(&b) {
+                        let range = self.depth[(a * nv + b) as usize];
+                        if range.is_finite() {
+                            returns += 1;
+                            nearest = nearest.min(range);
+                        }
+                    }
+                }
+                if returns >= GAP_NEIGHBOURS {
+                    depth[cell] = nearest;
+                } else {
+                    holes[cell] = true;
+                }
+            }
+        }
+        (depth, holes)
+    }
+
+    /// Whether the sensor measured nothing at `pixel` (never without a backdrop).
+    fn is_hole(&self, pixel: [i64; 2]) -> bool {
+        !self.holes.is_empty() && self.cell(pixel).is_some_and(|c| self.holes[c])
     }
 
     fn cell(&self, pixel: [i64; 2]) -> Option<usize> {
@@ -697,5 +809,107 @@ mod tests {
         }
         assert!(maps.clone().with_crop_band(f64::NAN, 0.0).is_err());
         assert!(maps.with_crop_band(0.1, 0.0).is_err());
+    }
+
+    /// A camera at `origin` looking at `target`, 90 degrees wide.
+    fn looking(origin: [f64; 3], target: [f64; 3]) -> Camera {
+        let axes = axes_towards(origin, target);
+        Camera::Pose {
+            rotation: std::array::from_fn(|r| std::array::from_fn(|c| axes[c][r])),
+            origin,
+            tan_half_fov: [1.0, 1.0],
+        }
+    }
+
+    /// Points every 2 mm over `x` by `y` at height `z`, less those `cut` names.
+    fn plate(
+        x: (f64, f64),
+        y: (f64, f64),
+        z: f64,
+        cut: impl Fn(f64, f64) -> bool,
+    ) -> Vec<[f64; 3]> {
+        let steps = |(a, b): (f64, f64)| ((b - a) / 0.002).round() as usize;
+        let mut points = Vec::new();
+        for i in 0..=steps(x) {
+            for j in 0..=steps(y) {
+                let (px, py) = (x.0 + 0.002 * i as f64, y.0 + 0.002 * j as f64);
+                if !cut(px, py) {
+                    points.push([px, py, z]);
+                }
+            }
+        }
+        points
+    }
+
+    #[test]
+    fn a_hole_the_sensor_left_sees_through_only_what_no_view_has_behind_a_surface() {
+        // A box top with a patch the sensor did not measure, the table around
+        // it less what that patch hid from the camera above.
+        let patch = |x: f64, y: f64| (0.0..=0.02).contains(&x) && (0.0..=0.02).contains(&y);
+        let top = plate((-0.05, 0.05), (-0.05, 0.05), 0.05, patch);
+        let shadow =
+            |x: f64, y: f64| (-0.002..=0.024).contains(&x) && (-0.002..=0.024).contains(&y);
+        let table = plate((-0.15, 0.15), (-0.15, 0.15), 0.0, shadow);
+        let cameras = [
+            looking([0.0, 0.0, 0.5], [0.0, 0.0, 0.0]),
+            looking([0.3, 0.0, 0.3], [0.0, 0.0, 0.03]),
+        ];
+        let plain = DepthMaps::new(&top, &cameras, 0.006).unwrap();
+        let backed = plain.clone().with_backdrop(&table, &[]).unwrap();
+        // Under the patch: through its hole from above, behind the measured
+        // top from the side.
+        let under_patch = [0.01, 0.01, 0.03];
+        assert!(!plain.hidden(under_patch, 0.003));
+        assert!(backed.hidden(under_patch, 0.003));
+        // Over the patch the side view sees it in front of the top; over the
+        // table both views see the table past it.
+        assert!(!backed.hidden([0.01, 0.01, 0.1], 0.003));
+        assert!(!backed.hidden([0.09, 0.0, 0.02], 0.003));
+        let under_top = [-0.02, -0.02, 0.03];
+        assert!(plain.hidden(under_top, 0.003) && backed.hidden(under_top, 0.003));
+    }
+
+    #[test]
+    fn a_gap_between_the_scans_points_is_no_hole() {
+        let above = [looking([0.0, 0.0, 0.5], [0.0, 0.0, 0.0])];
+        let backed = |cut: &dyn Fn(f64, f64) -> bool| {
+            let top = plate((-0.05, 0.05), (-0.05, 0.05), 0.05, cut);
+            DepthMaps::new(&top, &above, 0.006)
+                .unwrap()
+                .with_backdrop(&[], &[])
+                .unwrap()
+        };
+        // Three by three points missing leave pixels among returns: the top
+        // goes on there, and hides what is under it.
+        let gap = backed(&|x, y| x.abs() <= 0.0021 && y.abs() <= 0.0021);
+        assert!(gap.hidden([0.0, 0.0, 0.03], 0.003));
+        // Two centimetres missing are a hole: with no view that has the point
+        // behind a surface, it sees through.
+        let hole = backed(&|x, y| x.abs() <= 0.01 && y.abs() <= 0.01);
+        assert!(!hole.hidden([0.0, 0.0, 0.03], 0.003));
+    }
+
+    #[test]
+    fn the_pixels_of_removed_points_are_no_holes() {
+        let above = [looking([0.0, 0.0, 0.5], [0.0, 0.0, 0.0])];
+        let table = plate((-0.1, 0.1), (-0.1, 0.1), 0.0, |x, y| {
+            x.abs() < 0.015 && y.abs() < 0.015
+        });
+        let target = plate((-0.01, 0.01), (-0.01, 0.01), 0.08, |_, _| false);
+        let maps = DepthMaps::new(&table, &above, 0.006).unwrap();
+        let is_hole = |m: &DepthMaps| {
+            let frame = &m.cameras[0][0];
+            frame.is_hole(frame.project([0.0, 0.0, 0.08], m.pixel).0)
+        };
+        assert!(is_hole(&maps.clone().with_backdrop(&[], &[]).unwrap()));
+        assert!(!is_hole(&maps.clone().with_backdrop(&[], &target).unwrap()));
+        assert!(!is_hole(&maps));
+        assert!(maps
+            .clone()
+            .with_backdrop(&[[f64::NAN, 0.0, 0.0]], &[])
+            .is_err());
+        assert!(maps
+            .with_backdrop(&[], &[[0.0, f64::INFINITY, 0.0]])
+            .is_err());
     }
 }

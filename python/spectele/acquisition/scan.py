@@ -55,6 +55,12 @@ class Scan:
     crop_band: tuple[float, float]
     """World heights (z) ``(lo, hi)`` where the cloud holds no point: from the
     table top to the crop margin above it (the pose estimator's ``crop_band``)."""
+    backdrop: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    """(M, 3) world points the cameras saw that the cloud leaves out (the table
+    top, anything off the table, the robot), downsampled as the cloud is: they
+    end rays as the cloud's points do, so that ``unobserved_space`` can tell a
+    pixel where the sensor measured nothing (a surface seen at a grazing angle
+    or by one stereo view) from one that saw the table."""
 
 
 def crop_to_heap(cell: Cell, frame: DepthFrame, table_margin: float) -> NDArray[np.bool_]:
@@ -84,7 +90,7 @@ def scan_heap(
         viewpoints = viewpoints_around(
             centre, settings.view_radius, settings.view_height, settings.views
         )
-    points, views, origins = [], [], []
+    points, views, origins, cropped = [], [], [], []
     camera_body = int(cell.model.site("depth_camera").bodyid[0])
     q = None
     for index, T_world_camera in enumerate(viewpoints):
@@ -99,6 +105,7 @@ def scan_heap(
         )
         keep = crop_to_heap(cell, frame, settings.table_margin)
         points.append(frame.points_world[keep])
+        cropped.append(frame.points_world[~keep])
         views.append(np.full(int(keep.sum()), index))
         origins.append(reached[:3, 3])
         seconds["capture"] += time.perf_counter() - start
@@ -116,5 +123,14 @@ def scan_heap(
     k = min(settings.normal_neighbours, len(down))
     normals = estimate_normals(down, np.array(origins), down_views, k=max(3, k))
     seconds["normals"] = time.perf_counter() - start
+    start = time.perf_counter()
+    cropped_points = np.vstack(cropped)
+    backdrop = (
+        voxel_downsample(cropped_points, settings.voxel_size)[0]
+        if len(cropped_points)
+        else np.zeros((0, 3))
+    )
+    seconds["downsample"] += time.perf_counter() - start
     band = (cell.table_top_z, cell.table_top_z + settings.table_margin)
-    return Scan(PointCloud(down, normals, down_views), list(viewpoints), seconds, band)
+    cloud = PointCloud(down, normals, down_views)
+    return Scan(cloud, list(viewpoints), seconds, band, backdrop)

@@ -75,13 +75,15 @@ def posed_target(
     viewpoints: Any = None,
     table_height: float | None = None,
     table_margin: float = 0.003,
+    backdrop: Any = None,
 ) -> PosedTarget:
     """The surface of ``model`` (its own frame, outward normals; e.g. 6000
     points: the planner's time grows with them) at ``T_scene_model``, less
     what lies within ``table_margin`` above ``table_height`` (the pads cannot
     reach under the object, and a scan crops that band), with the space the
     cameras at ``viewpoints`` (poses ``T_world_camera``, as a scan keeps
-    them) did not see through around it (:func:`unobserved_space`).
+    them) did not see through around it (:func:`unobserved_space`, with the
+    scan's ``backdrop`` where given: :attr:`~spectele.acquisition.Scan.backdrop`).
 
     Raises:
         ShapeError: a pose that is not 4x4, a scene or model not a PointCloud.
@@ -110,7 +112,9 @@ def posed_target(
     occluded = (
         None
         if viewpoints is None
-        else unobserved_space(scene, viewpoints, surface, table_height=table_height)
+        else unobserved_space(
+            scene, viewpoints, surface, table_height=table_height, backdrop=backdrop
+        )
     )
     return PosedTarget(surface, occluded, table_height)
 
@@ -123,13 +127,19 @@ def plan_grasps_at_pose(
     *,
     viewpoints: Any = None,
     table_height: float | None = None,
+    backdrop: Any = None,
     object_tolerance: float = POSED_OBJECT_TOLERANCE,
     **options: Any,
 ) -> GraspSet:
     """The grasps of an object found at ``T_scene_model`` in ``scene``:
     :meth:`PosedTarget.plan` on :func:`posed_target`'s surface."""
     target = posed_target(
-        scene, model, T_scene_model, viewpoints=viewpoints, table_height=table_height
+        scene,
+        model,
+        T_scene_model,
+        viewpoints=viewpoints,
+        table_height=table_height,
+        backdrop=backdrop,
     )
     return target.plan(scene, gripper, object_tolerance=object_tolerance, **options)
 

@@ -57,6 +57,7 @@ def unobserved_space(
     point_spacing: float = 0.002,
     field_of_view_deg: tuple[float, float] | None = None,
     stereo_baseline: float | None = None,
+    backdrop: Any = None,
 ) -> FloatArray:
     """Grid points (M, 3), world frame, around ``target`` hidden from the
     cameras: pass them as ``plan_grasps(..., occluded=...)`` (or to
@@ -110,6 +111,17 @@ def unobserved_space(
     bottles that lift; None: off).
     Without ``target`` the region is around the whole scene.
 
+    A pixel where the sensor measured nothing sees through, as the table a
+    scan crops away needs, unless ``backdrop`` (what the cameras saw that
+    the scene leaves out: :attr:`~spectele.acquisition.Scan.backdrop`) is
+    given: then every pixel over the table holds a return, and one that
+    holds none is a surface the sensor could not measure (seen at a grazing
+    angle, or by one stereo view only), which hides what lies along its ray
+    (a hole among returns on five or more of its eight neighbours is a gap
+    between the scan's points instead). In the grasp-success bench a palm
+    met a bleach bottle whose side, seen edge-on by one camera and hidden
+    from the others, was neither scanned nor unobserved without it.
+
     Args:
         scene: the scanned cloud (world frame) the cameras saw.
         viewpoints: the camera poses ``T_world_camera`` (V, 4, 4), optical
@@ -123,9 +135,11 @@ def unobserved_space(
             (in the grasp-success bench 0.004 and more did).
         field_of_view_deg, stereo_baseline: of the cameras (default: the
             cell's depth camera); 0 baseline: single-view cameras.
+        backdrop: (M, 3) points the cameras saw that the scene leaves out, or None.
 
     Raises:
-        ShapeError: viewpoints not (V, 4, 4), or scene or target not a PointCloud.
+        ShapeError: viewpoints not (V, 4, 4), a backdrop not (M, 3), or scene
+            or target not a PointCloud.
         EmptyInputError: an empty scene, target or list of viewpoints.
         OutOfRangeError: a spacing, tolerance or margin that is not a finite
             length (spacing > 0), a grid of more than 2e8 points.
@@ -164,7 +178,12 @@ def unobserved_space(
     g = gripper if gripper is not None else ParallelJawGripper.pg70()
     tan_half_fov, baseline = camera_optics(field_of_view_deg, stereo_baseline)
     pixel = depth_map_pixel(scene.points, cameras[:, :3, 3], point_spacing)
-    maps = _core.DepthMaps(scene.points, cameras, pixel, tan_half_fov, baseline)
+    behind = None if backdrop is None else real_array(backdrop, "backdrop", 2, "(M, 3)")
+    if behind is not None and behind.shape[1] != 3:
+        raise ShapeError(f"backdrop must be points (M, 3), got shape {behind.shape}")
+    maps = _core.DepthMaps(
+        scene.points, cameras, pixel, tan_half_fov, baseline, backdrop_points=behind
+    )
     others = None
     rest = None
     wants_neighbours = neighbour_clearance is not None or front_reach is not None
@@ -174,7 +193,17 @@ def unobserved_space(
         # points in them would cast shadows on it as if they were a neighbour's.
         rest = _core.surface_distances(scene.points, target.points, target.normals) > target_margin
         if rest.any():
-            others = _core.DepthMaps(scene.points[rest], cameras, pixel, tan_half_fov, baseline)
+            # The target's own points are left out, not unmeasured: their
+            # pixels see through.
+            others = _core.DepthMaps(
+                scene.points[rest],
+                cameras,
+                pixel,
+                tan_half_fov,
+                baseline,
+                backdrop_points=behind,
+                removed_points=None if behind is None else scene.points[~rest],
+            )
     around = scene.points if target is None else target.points
     reach = gripper_reach(g, approach_distance)
     lo = around.min(axis=0) - reach
