@@ -188,10 +188,11 @@ impl DepthMaps {
         check_finite(removed, "removed points")?;
         let pixel = self.pixel;
         for frame in self.cameras.iter_mut().flatten() {
-            frame.bin(backdrop, pixel);
+            let behind: Vec<_> = frame.projections(backdrop, pixel).collect();
+            frame.bin(behind);
             let mut through = vec![false; frame.depth.len()];
-            for &p in removed.iter().filter(|&&p| frame.ahead(p)) {
-                if let Some(cell) = frame.cell(frame.project(p, pixel).0) {
+            for (px, _) in frame.projections(removed, pixel) {
+                if let Some(cell) = frame.cell(px) {
                     through[cell] = true;
                 }
             }
@@ -443,11 +444,7 @@ impl Frame {
             (frame.size[0] as u64 * frame.size[1] as u64) * 8,
         )?;
         frame.depth = vec![f64::INFINITY; (frame.size[0] * frame.size[1]) as usize];
-        for (pixel, range) in projected.into_iter().flatten() {
-            if let Some(cell) = frame.cell(pixel) {
-                frame.depth[cell] = frame.depth[cell].min(range);
-            }
-        }
+        frame.bin(projected.into_iter().flatten());
         Ok(frame)
     }
 
@@ -477,14 +474,22 @@ impl Frame {
         ([u, v], norm(sub(p, self.origin)))
     }
 
-    /// Bins `points` into the map (nearest range per pixel).
-    fn bin(&mut self, points: &[[f64; 3]], pixel: f64) {
-        for &p in points {
-            if !self.ahead(p) {
-                continue;
-            }
-            let (px, range) = self.project(p, pixel);
-            if let Some(cell) = self.cell(px) {
+    /// The pixels and ranges of the `points` ahead of the camera.
+    fn projections<'a>(
+        &'a self,
+        points: &'a [[f64; 3]],
+        pixel: f64,
+    ) -> impl Iterator<Item = ([i64; 2], f64)> + 'a {
+        points
+            .iter()
+            .filter(|&&p| self.ahead(p))
+            .map(move |&p| self.project(p, pixel))
+    }
+
+    /// Keeps the nearest of `projected` ranges in each pixel of the map.
+    fn bin(&mut self, projected: impl IntoIterator<Item = ([i64; 2], f64)>) {
+        for (pixel, range) in projected {
+            if let Some(cell) = self.cell(pixel) {
                 self.depth[cell] = self.depth[cell].min(range);
             }
         }

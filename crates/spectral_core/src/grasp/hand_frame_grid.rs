@@ -678,7 +678,7 @@ fn larger(a: f64, b: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grasp::grasp_candidates::{axis_to_hand, closing_basis};
+    use crate::grasp::grasp_candidates::closing_basis;
     use crate::test_shapes::three_boxes;
 
     /// Everything a query reads, to compare two grids.
@@ -801,9 +801,7 @@ mod tests {
             for window in windows {
                 for kinds in [&kinds[..], &[]] {
                     about.rebuild_about_axis(&points, (c, s), kinds, window);
-                    from.rebuild_from(scene.len(), kinds, window, |i| {
-                        axis_to_hand((c, s), [points.u[i], points.v[i], points.y[i]])
-                    });
+                    from.rebuild_from(scene.len(), kinds, window, |i| points.hand((c, s), i));
                     assert!(!about.points.is_empty());
                     assert_eq!(contents(&about), contents(&from), "turn {turn}, {window:?}");
                 }
