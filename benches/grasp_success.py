@@ -4,10 +4,11 @@ The gripper alone (a floating PG70-like hand on a weld to a mocap target, as
 stiff as the simulation allows: a softer weld let the hand sag up to 15 cm
 under the heavier objects, which an arm holding its pose does not) starts at
 the pre-grasp pose, moves straight in along its approach axis to the
-grasp, closes with a limited finger force, lifts 20 cm and holds. Success:
-the object is still up (risen at least 15 cm) at the end. Collision at
-approach: before closing, the palm touches anything, a finger touches the
-table or another object, or the target is pushed more than 15 mm.
+grasp, closes at 0.1 m/s per finger with a limited finger force, lifts 20 cm
+and holds. Success: the object is still up (risen at least 15 cm) at the
+end. Collision at approach: before closing, the palm touches anything, a
+finger touches the table or another object, or the target is pushed more
+than 15 mm.
 
 Isolated objects: each object of the set standing alone on the table as its
 model stands (model z up, a random turn about the vertical:
@@ -61,10 +62,15 @@ from spectele.pose import PoseEstimator, viewpoints_of
 FINGER_FORCE = 40.0  # N per finger
 #: The jaw servo: position gain (N/m) stiff enough that a finger stopped by the
 #: object pushes with the full FINGER_FORCE (as a force-limited gripper does)
-#: once it is 1 mm short of closed, whatever the width; velocity gain (N s/m)
-#: that closes at about 0.1 m/s under that force.
+#: once its set point is 1 mm past the stop, whatever the width; velocity gain
+#: (N s/m) that damps it.
 JAW_KP = FINGER_FORCE / 0.001
 JAW_KV = 380.0
+#: How fast the set point of each finger moves when the jaws close (m/s), about
+#: a PG70's speed. The force limit caps the servo's whole output, so a set point
+#: stepped to closed drove the pads in at over 1 m/s whatever the velocity gain,
+#: and they knocked light objects (a mug by its handle) out of the jaws.
+CLOSING_SPEED = 0.1
 APPROACH = 0.10
 LIFT = 0.20
 GRIPPER = st.ParallelJawGripper.pg70()
@@ -208,9 +214,10 @@ def trial(
             why = why or "target pushed"
     if VERBOSE:
         print(f"    {target}: approach {'collides: ' + why if collided else 'clear'}")
-    for act in ids["acts"]:
-        data.ctrl[act] = GRIPPER.max_opening / 2
-    for _ in range(int(0.6 / dt)):
+    closed = GRIPPER.max_opening / 2
+    for k in range(int(0.6 / dt)):
+        for act in ids["acts"]:
+            data.ctrl[act] = min(travel + CLOSING_SPEED * (k + 1) * dt, closed)
         mujoco.mj_step(model, data)
     z0 = data.xpos[body][2]
     lift_steps = int(1.0 / dt)
