@@ -116,6 +116,12 @@ def build_world(cell: Cell) -> tuple[mujoco.MjModel, dict[str, Any]]:
             mass=0.1,
             friction=[1.0, 0.005, 0.0001],
             condim=4,
+            # Contacts as stiff as MuJoCo keeps stable (twice the step), the
+            # pads' settings overriding the objects': at the default 0.02 s a
+            # pad squeezing with 40 N sank 1.4 mm into a 3 mm pitcher wall from
+            # each side, and the jaws closed through it.
+            priority=1,
+            solref=[2.0 * float(cell.model.opt.timestep), 1.0],
             **bits,
         )
         act = spec.add_actuator(
