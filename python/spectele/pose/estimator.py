@@ -181,9 +181,16 @@ FACE_DEPTH = 0.008
 #: that says the object is there (see PoseEstimator._second_look), and how much
 #: more than the presence threshold its best pose must score to be taken. On
 #: the simulated heaps of benches/pose_accuracy.py (seeds 0-19) the second look
-#: found two right poses scoring 0.87 and 0.997, and gave four absent objects
-#: wrong poses scoring 0.75-0.84.
-SECOND_LOOK = 32
+#: of 32 found two right poses scoring 0.87 and 0.997, and gave four absent
+#: objects wrong poses scoring 0.75-0.84; 64, each with the fine ICP, found
+#: two more present objects (YCB pitcher and mustard bottle, scoring 0.855
+#: and 0.985) and took no absent object more for present. A rod-like model
+#: (each pose also tried flipped and slid) keeps 32 and the fine ICP for the
+#: best few: a thin shaft fits along many edges of a heap, and with 64 each
+#: finely refined, absent screwdrivers were taken for present at 0.90-0.92
+#: (YCB set, seed 38 with four views, seed 0 with one).
+SECOND_LOOK = 64
+ROD_SECOND_LOOK = 32
 SECOND_LOOK_MARGIN = 0.11
 #: A found pose scoring under this gets the second look too, and gives way to
 #: a pose of it that ranks better. On the simulated heaps of
@@ -529,8 +536,9 @@ class PoseEstimator:
         deltas: FloatArray,
         refined: list[int],
     ) -> tuple[list[PoseCandidate], list[int]]:
-        """The next SECOND_LOOK raw poses down the ranking after those
-        ``refined``, refined, best first, with their indices in ``placed``.
+        """The next SECOND_LOOK raw poses (ROD_SECOND_LOOK for a rod-like
+        model) down the ranking after those ``refined``, refined, best first,
+        with their indices in ``placed``.
 
         For when the first refinement finds no pose that says the object is
         there, or one scoring under CONFIDENT_SCORE: in clutter the right raw
@@ -538,15 +546,21 @@ class PoseEstimator:
         benches/pose_accuracy.py, 8th to 35th for most of those missed). Only
         estimates that find nothing, or little, pay for it."""
         coarse_index, quick_maps = coarse
-        wanted = len(refined) + SECOND_LOOK
+        look = SECOND_LOOK if self._rod is None else ROD_SECOND_LOOK
+        wanted = len(refined) + look
         ranked = self._rank_raw(coarse_index, placed, unpenalised, wanted)
         done = set(refined)
-        more = [int(i) for i in ranked[:wanted] if i not in done][:SECOND_LOOK]
+        more = [int(i) for i in ranked[:wanted] if i not in done][:look]
         if not more:
             return [], []
         raw = placed[more]
-        if self._rod is not None:
-            raw = self._rod_variants(coarse_index, quick_maps, raw)
+        if self._rod is None:
+            # Every pose gets the fine ICP: a right raw pose a centimetre off
+            # can end the coarse ICP 8 mm off, explaining too little at the
+            # lenient tolerance to rank among the best few (a YCB mustard
+            # bottle, seed 17).
+            return self._refine(*fine, raw, np.asarray(more), deltas, len(raw)), more
+        raw = self._rod_variants(coarse_index, quick_maps, raw)
         return self._refine(*fine, raw, np.asarray(more), deltas), more
 
     def _refine(
@@ -556,9 +570,11 @@ class PoseEstimator:
         raw: FloatArray,
         kept: IndexArray,
         deltas: FloatArray,
+        fine_count: int = FINE_REFINEMENTS,
     ) -> list[PoseCandidate]:
         """The raw poses ``raw`` (K, 4, 4; the ``kept`` of the placed ones,
-        whose ``deltas`` they carry) refined, scored and ranked best first."""
+        whose ``deltas`` they carry) refined, scored and ranked best first;
+        the ``fine_count`` best after the coarse ICP get the fine ICP too."""
         coarse = self._coarse_points, self._coarse_normals
         fine = self._fine_points, self._fine_normals
         tolerance = 2.0 * self.voxel_size
@@ -573,8 +589,8 @@ class PoseEstimator:
         )
         ranked = np.argsort(-lenient, kind="stable")
         T, rmse, kept = T[ranked], rmse[ranked], kept[ranked]
-        T[:FINE_REFINEMENTS], rmse[:FINE_REFINEMENTS] = self._icp_seen(
-            index, maps, fine, T[:FINE_REFINEMENTS], FINE_ICP_ITERATIONS, 2.0 * self.voxel_size
+        T[:fine_count], rmse[:fine_count] = self._icp_seen(
+            index, maps, fine, T[:fine_count], FINE_ICP_ITERATIONS, 2.0 * self.voxel_size
         )
         score, share = index.scores(*fine, T, maps, EXPLAINED_DISTANCE, NORMAL_COS, tolerance)
         overhang, reach = self._overhang(index, T)
