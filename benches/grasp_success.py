@@ -173,6 +173,19 @@ def _quat(R: np.ndarray) -> np.ndarray:
     return q
 
 
+def close_jaws(
+    model: mujoco.MjModel, data: mujoco.MjData, ids: dict[str, Any], travel: float, seconds: float
+) -> None:
+    """Step ``seconds`` with each finger's set point moving from ``travel``
+    (its closing travel at the start) towards closed at CLOSING_SPEED."""
+    closed = GRIPPER.max_opening / 2
+    dt = model.opt.timestep
+    for k in range(int(seconds / dt)):
+        for act in ids["acts"]:
+            data.ctrl[act] = min(travel + CLOSING_SPEED * (k + 1) * dt, closed)
+        mujoco.mj_step(model, data)
+
+
 def trial(
     model: mujoco.MjModel, ids: dict[str, Any], cell: Cell, target: str, T: np.ndarray, width: float
 ) -> tuple[bool, bool]:
@@ -220,11 +233,7 @@ def trial(
             why = why or "target pushed"
     if VERBOSE:
         print(f"    {target}: approach {'collides: ' + why if collided else 'clear'}")
-    closed = GRIPPER.max_opening / 2
-    for k in range(int(0.6 / dt)):
-        for act in ids["acts"]:
-            data.ctrl[act] = min(travel + CLOSING_SPEED * (k + 1) * dt, closed)
-        mujoco.mj_step(model, data)
+    close_jaws(model, data, ids, travel, 0.6)
     z0 = data.xpos[body][2]
     lift_steps = int(1.0 / dt)
     top = T[:3, 3] + np.array([0.0, 0.0, LIFT])
