@@ -30,3 +30,12 @@ pub fn triples(
         .map(|r| [r[0], r[1], r[2]])
         .collect())
 }
+
+/// As [`triples`] for an optional array (None stays None).
+pub fn optional_triples(
+    py: Python<'_>,
+    array: Option<&PyReadonlyArray2<'_, f64>>,
+    what: &'static str,
+) -> PyResult<Option<Vec<[f64; 3]>>> {
+    array.map(|a| triples(py, a, what)).transpose()
+}

@@ -10,7 +10,7 @@ use spectral_core::grasp::{
 };
 use spectral_core::SpectralError;
 
-use crate::convert::triples;
+use crate::convert::{optional_triples, triples};
 use crate::errors::{run_released, to_py_err};
 
 /// Gripper dimensions as passed from Python: (max_opening, min_opening,
@@ -102,15 +102,9 @@ pub fn plan_grasps<'py>(
 ) -> PyResult<PlanTuple<'py>> {
     let points = triples(py, &object_points, "object points")?;
     let normals = triples(py, &object_normals, "object normals")?;
-    let scene = scene_points
-        .as_ref()
-        .map(|s| triples(py, s, "scene points"))
-        .transpose()?;
-    let obstacles = obstacle_points
-        .as_ref()
-        .map(|o| triples(py, o, "obstacle points"))
-        .transpose()?
-        .unwrap_or_default();
+    let scene = optional_triples(py, scene_points.as_ref(), "scene points")?;
+    let obstacles =
+        optional_triples(py, obstacle_points.as_ref(), "obstacle points")?.unwrap_or_default();
     let gripper = gripper_of(py, gripper)?;
     let options = GraspOptions {
         bandwidth,
@@ -222,11 +216,8 @@ pub fn check_grasp<'py>(
     occluded_clearance: f64,
 ) -> PyResult<(bool, bool, bool, bool, bool)> {
     let mut scene = triples(py, &scene_points, "scene points")?;
-    let occluded_rows = occluded_points
-        .as_ref()
-        .map(|f| triples(py, f, "occluded points"))
-        .transpose()?
-        .unwrap_or_default();
+    let occluded_rows =
+        optional_triples(py, occluded_points.as_ref(), "occluded points")?.unwrap_or_default();
     let mut kinds = vec![PointKind::Object; scene.len()];
     kinds.extend(std::iter::repeat_n(
         PointKind::Occluded,

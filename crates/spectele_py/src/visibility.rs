@@ -5,7 +5,7 @@ use pyo3::prelude::*;
 use spectral_core::visibility::{Camera, DepthMaps as CoreDepthMaps};
 use spectral_core::SpectralError;
 
-use crate::convert::triples;
+use crate::convert::{optional_triples, triples};
 use crate::errors::{run_released, to_py_err};
 
 /// Per-camera depth maps of a scene cloud, with pixels of `pixel` radians.
@@ -43,15 +43,9 @@ impl DepthMaps {
         removed_points: Option<PyReadonlyArray2<'_, f64>>,
     ) -> PyResult<Self> {
         let points = triples(py, &scene_points, "scene points")?;
-        let backdrop = backdrop_points
-            .as_ref()
-            .map(|b| triples(py, b, "backdrop points"))
-            .transpose()?;
-        let removed = removed_points
-            .as_ref()
-            .map(|r| triples(py, r, "removed points"))
-            .transpose()?
-            .unwrap_or_default();
+        let backdrop = optional_triples(py, backdrop_points.as_ref(), "backdrop points")?;
+        let removed =
+            optional_triples(py, removed_points.as_ref(), "removed points")?.unwrap_or_default();
         let cameras = camera_list(
             py,
             &cameras,

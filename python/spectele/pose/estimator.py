@@ -554,14 +554,14 @@ class PoseEstimator:
         if not more:
             return [], []
         raw = placed[more]
-        if self._rod is None:
-            # Every pose gets the fine ICP: a right raw pose a centimetre off
-            # can end the coarse ICP 8 mm off, explaining too little at the
-            # lenient tolerance to rank among the best few (a YCB mustard
-            # bottle, seed 17).
-            return self._refine(*fine, raw, np.asarray(more), deltas, len(raw)), more
-        raw = self._rod_variants(coarse_index, quick_maps, raw)
-        return self._refine(*fine, raw, np.asarray(more), deltas), more
+        # Every pose gets the fine ICP: a right raw pose a centimetre off can
+        # end the coarse ICP 8 mm off, explaining too little at the lenient
+        # tolerance to rank among the best few (a YCB mustard bottle, seed 17).
+        fine_count = len(raw)
+        if self._rod is not None:
+            raw = self._rod_variants(coarse_index, quick_maps, raw)
+            fine_count = FINE_REFINEMENTS
+        return self._refine(*fine, raw, np.asarray(more), deltas, fine_count), more
 
     def _refine(
         self,
